@@ -1,0 +1,1 @@
+"""Configuration files shipped with pipeslam: ``default.yaml`` and ``scenarios/*.yaml``."""

@@ -1,0 +1,10 @@
+"""`pipeslam report` (not yet implemented)."""
+
+from __future__ import annotations
+
+from pipeslam.errors import PipeslamError
+
+
+def command() -> None:
+    """Not yet implemented."""
+    raise PipeslamError("'report' is not implemented yet")

@@ -1,0 +1,246 @@
+"""Mission and pipeline configuration.
+
+Every section is a pydantic model with ``extra="forbid"``, so a typo anywhere
+(``lidar.min_rnage_m``) is an error naming the key, never silently ignored.
+Defaults live here and are mirrored in ``configs/default.yaml`` (a test keeps
+the two equal).  A configuration is resolved from, in increasing precedence:
+the defaults, a mission's own ``mission.yaml``, ``--config FILE`` files, and
+``--set section.key=value`` overrides.  Cross-field checks raise; nothing is
+silently fixed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from pipeslam.errors import ConfigError
+from pipeslam.geometry import transform_from_xyz_rpy_deg
+
+__all__ = [
+    "AnalysisConfig",
+    "CameraConfig",
+    "EncoderConfig",
+    "EstimatorConfig",
+    "Extrinsic",
+    "FrontendConfig",
+    "ImuConfig",
+    "LidarConfig",
+    "PipeConfig",
+    "PipeslamConfig",
+    "ReaderConfig",
+    "ReportConfig",
+    "RingConfig",
+    "config_to_yaml",
+    "load_config",
+    "parse_override",
+]
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+class Extrinsic(_Section):
+    """A sensor's pose in the base frame: ``xyz`` metres, URDF ``rpy_deg``."""
+
+    xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rpy_deg: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def T_base_sensor(self) -> np.ndarray:
+        return transform_from_xyz_rpy_deg(self.xyz, self.rpy_deg)
+
+
+class ReaderConfig(_Section):
+    """How mission files are read."""
+
+    on_time_backwards: Literal["skip", "stop"] = Field(
+        "skip",
+        description="a stamp older than its stream's previous one: skip the message "
+        "(warn and keep going) or stop with an error",
+    )
+
+
+class LidarConfig(_Section):
+    topic: str | None = None
+    extrinsic: Extrinsic = Extrinsic()
+    min_range_m: float = Field(1.0, ge=0.0)
+    max_range_m: float = Field(8.0, gt=0.0)
+    keep_tags: tuple[int, ...] = Field(
+        (0,), description="Livox spatial-confidence values (tag bits 1..0) to keep"
+    )
+
+    @model_validator(mode="after")
+    def _ranges(self) -> LidarConfig:
+        if self.min_range_m >= self.max_range_m:
+            raise ValueError(
+                f"min_range_m ({self.min_range_m}) must be below max_range_m ({self.max_range_m})"
+            )
+        if any(t not in (0, 1, 2, 3) for t in self.keep_tags):
+            raise ValueError(f"keep_tags must be values of 0..3, got {list(self.keep_tags)}")
+        return self
+
+
+class ImuConfig(_Section):
+    topic: str | None = None
+    extrinsic: Extrinsic = Extrinsic()
+
+
+class EncoderConfig(_Section):
+    topic: str | None = None
+    wheel_radius_m: float | None = Field(None, gt=0.0)
+    ticks_per_m: float = Field(12026.25, gt=0.0)
+
+
+class RingConfig(_Section):
+    topic: str | None = None
+    focal_px: float | None = Field(None, gt=0.0)
+    cone_half_angle_deg: float | None = Field(None, gt=0.0, lt=90.0)
+    baseline_m: float | None = Field(None, gt=0.0)
+    center_px: tuple[float, float] = (0.0, 0.0)
+    invalid_value: float = 100.0
+    extrinsic: Extrinsic = Extrinsic()
+
+
+class CameraConfig(_Section):
+    topic: str | None = None
+
+
+class PipeConfig(_Section):
+    nominal_diameter_m: float | None = Field(
+        None, gt=0.0, description="a weak prior only; estimates are not pulled to it"
+    )
+
+
+class FrontendConfig(_Section):
+    """LiDAR and ring front-end settings (filled in by the front-end modules)."""
+
+
+class EstimatorConfig(_Section):
+    """Factor-graph settings (filled in by the estimator)."""
+
+
+class AnalysisConfig(_Section):
+    """Profile, deviation and anomaly settings."""
+
+    profile_step_m: float = Field(0.10, gt=0.0)
+
+
+class ReportConfig(_Section):
+    colormap: str = "cividis"
+
+
+class PipeslamConfig(_Section):
+    """The whole configuration of a run."""
+
+    reader: ReaderConfig = ReaderConfig()
+    lidar: LidarConfig = LidarConfig()
+    imu: ImuConfig = ImuConfig()
+    encoder: EncoderConfig = EncoderConfig()
+    ring: RingConfig = RingConfig()
+    camera: CameraConfig = CameraConfig()
+    pipe: PipeConfig = PipeConfig()
+    frontend: FrontendConfig = FrontendConfig()
+    estimator: EstimatorConfig = EstimatorConfig()
+    analysis: AnalysisConfig = AnalysisConfig()
+    report: ReportConfig = ReportConfig()
+
+
+def _deep_merge(base: dict[str, Any], update: Mapping[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in update.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = _deep_merge(dict(out[key]), value)
+        else:
+            out[key] = value
+    return out
+
+
+def parse_override(text: str) -> dict[str, Any]:
+    """``"lidar.min_range_m=0.5"`` → ``{"lidar": {"min_range_m": 0.5}}`` (value parsed as YAML)."""
+    key, sep, raw = text.partition("=")
+    if not sep or not key.strip():
+        raise ConfigError(f"--set {text!r}: expected section.key=value")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else None
+    except yaml.YAMLError as err:
+        raise ConfigError(f"--set {text!r}: value is not valid YAML ({err})") from err
+    nested: dict[str, Any] = {}
+    node = nested
+    parts = [p.strip() for p in key.split(".")]
+    for part in parts[:-1]:
+        node = node.setdefault(part, {})
+    node[parts[-1]] = value
+    return nested
+
+
+def _read_yaml(path: Path) -> dict[str, Any]:
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except OSError as err:
+        raise ConfigError(f"{path}: cannot read config ({err.strerror or err})") from err
+    except yaml.YAMLError as err:
+        raise ConfigError(f"{path}: not valid YAML ({err})") from err
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: a config must be a mapping of sections, got {type(data).__name__}")
+    return data
+
+
+def _describe(err: ValidationError, source: str) -> str:
+    first = err.errors()[0]
+    where = ".".join(str(p) for p in first["loc"]) or "(top level)"
+    msg = first["msg"]
+    if first["type"] == "extra_forbidden":
+        msg = "unknown key"
+    more = f" (and {err.error_count() - 1} more)" if err.error_count() > 1 else ""
+    return f"{source}: {where}: {msg}{more}"
+
+
+def load_config(
+    files: Iterable[Path] = (),
+    overrides: Iterable[str] = (),
+    base: Mapping[str, Any] | None = None,
+) -> PipeslamConfig:
+    """Resolve a configuration: ``base`` (e.g. a mission.yaml), then ``files``, then ``overrides``.
+
+    Raises :class:`ConfigError` naming the file and dotted key at fault.
+    """
+    data: dict[str, Any] = dict(base or {})
+    source = "config"
+    for path in files:
+        path = Path(path)
+        data = _deep_merge(data, _read_yaml(path))
+        source = str(path)
+    override_list = list(overrides)
+    for text in override_list:
+        data = _deep_merge(data, parse_override(text))
+    if override_list:
+        source = f"{source} with --set"
+    try:
+        return PipeslamConfig.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(_describe(err, source)) from err
+
+
+def validate_section(model: type[BaseModel], data: Mapping[str, Any], source: str) -> Any:
+    """Validate ``data`` against one section model, as :func:`load_config` does."""
+    try:
+        return model.model_validate(dict(data))
+    except ValidationError as err:
+        raise ConfigError(_describe(err, source)) from err
+
+
+def config_to_yaml(config: BaseModel) -> str:
+    """The resolved configuration as YAML, sections in declaration order."""
+    return yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False, default_flow_style=None)
+
+
+if __name__ == "__main__":  # regenerate configs/default.yaml
+    print("# pipeslam defaults (generated from pipeslam/config.py; a test keeps them equal)")
+    print(config_to_yaml(PipeslamConfig()), end="")

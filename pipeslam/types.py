@@ -25,6 +25,7 @@ __all__ = [
     "RingFrame",
     "Role",
     "StreamInfo",
+    "Trajectory",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -163,3 +164,43 @@ class StreamInfo:
     def rate_hz(self) -> float:
         d = self.duration_s
         return (self.count - 1) / d if d > 0 and self.count > 1 else 0.0
+
+
+@dataclass(slots=True)
+class Trajectory:
+    """Base poses in the map frame, optionally with their marginal covariances.
+
+    ``t_ns`` (N,) int64 strictly increasing; ``T_map_base`` (N, 4, 4);
+    ``covariance`` (N, 6, 6) in GTSAM's tangent order ``[rx ry rz tx ty tz]``
+    of a right perturbation ``T_map_base · Exp(δ)`` (so in the base frame), or None.
+    """
+
+    t_ns: NDArray[np.int64]
+    T_map_base: FloatArray
+    covariance: FloatArray | None = None
+
+    def __post_init__(self) -> None:
+        self.t_ns = np.asarray(self.t_ns, dtype=np.int64)
+        self.T_map_base = np.asarray(self.T_map_base, dtype=float)
+        n = self.t_ns.shape[0]
+        if self.T_map_base.shape != (n, 4, 4):
+            raise ValueError(f"T_map_base must have shape ({n}, 4, 4), got {self.T_map_base.shape}")
+        if self.covariance is not None:
+            self.covariance = np.asarray(self.covariance, dtype=float)
+            if self.covariance.shape != (n, 6, 6):
+                raise ValueError(f"covariance must have shape ({n}, 6, 6), got {self.covariance.shape}")
+
+    def __len__(self) -> int:
+        return int(self.t_ns.shape[0])
+
+    @property
+    def positions(self) -> FloatArray:
+        """(N, 3) base positions in the map frame."""
+        return self.T_map_base[:, :3, 3]
+
+    @property
+    def distance_m(self) -> float:
+        """Length of the path through the positions."""
+        if len(self) < 2:
+            return 0.0
+        return float(np.linalg.norm(np.diff(self.positions, axis=0), axis=1).sum())

@@ -31,6 +31,7 @@ __all__ = [
     "FrontendConfig",
     "ImuConfig",
     "LidarConfig",
+    "LidarFrontendConfig",
     "PipeConfig",
     "PipeslamConfig",
     "ReaderConfig",
@@ -118,8 +119,38 @@ class PipeConfig(_Section):
     )
 
 
+class LidarFrontendConfig(_Section):
+    """LiDAR front end: preprocessing, deskew, keyframes, wall labelling, registration."""
+
+    sor_enabled: bool = Field(True, description="statistical outlier removal on each scan")
+    sor_neighbors: int = Field(16, ge=2, description="neighbours for the outlier statistic")
+    sor_std_ratio: float = Field(3.0, gt=0.0, description="drop points beyond mean + k*std")
+    voxel_m: float = Field(0.01, ge=0.0, description="keyframe voxel size (0 = no downsampling)")
+    deskew: bool = Field(True, description="motion-compensate points with per-point times")
+    deskew_knots: int = Field(16, ge=2, description="predicted poses sampled across a frame")
+    keyframe_distance_m: float = Field(0.10, gt=0.0, description="close a keyframe after this travel")
+    keyframe_rotation_deg: float = Field(5.0, gt=0.0, description="... or this rotation")
+    keyframe_time_s: float = Field(1.0, gt=0.0, description="... or this time span")
+    range_sigma_m: float = Field(0.02, gt=0.0, description="1-sigma range noise of the sensor")
+    beam_divergence_deg: float = Field(0.28, ge=0.0, description="full beam divergence")
+    wall_band_sigma: float = Field(3.0, gt=0.0, description="wall inlier band in residual sigmas")
+    wall_band_min_m: float = Field(0.01, ge=0.0, description="narrowest wall inlier half-band")
+    fit_min_points: int = Field(200, ge=10, description="fewest wall points for a local fit")
+    bend_angle_deg: float = Field(2.0, gt=0.0, description="front/back axis angle that marks a bend")
+    sector_outside_deg: float = Field(45.0, gt=0.0, description="sector beyond R that marks a junction")
+    end_fraction: float = Field(0.05, gt=0.0, lt=1.0, description="share of points beyond the wall end that marks an end")
+    max_correspondence_m: float = Field(0.05, gt=0.0, description="ICP correspondence distance")
+    robust_kernel_m: float = Field(0.02, gt=0.0, description="Tukey kernel width of the ICP")
+    max_iterations: int = Field(30, ge=1)
+    normal_radius_m: float = Field(0.05, gt=0.0, description="radius for target normals")
+    local_map_keyframes: int = Field(5, ge=1, description="keyframes kept in the local map")
+    local_map_voxel_m: float = Field(0.01, gt=0.0)
+
+
 class FrontendConfig(_Section):
     """LiDAR and ring front-end settings (filled in by the front-end modules)."""
+
+    lidar: LidarFrontendConfig = LidarFrontendConfig()
 
 
 class EstimatorConfig(_Section):

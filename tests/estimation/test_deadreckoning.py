@@ -1,0 +1,86 @@
+"""Encoder + IMU dead reckoning against closed-form paths."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeslam.errors import EstimationError
+from pipeslam.estimation.deadreckoning import DeadReckoning, gravity_aligned_rotation
+from pipeslam.geometry import (
+    matrix_from_rpy,
+    quaternion_from_matrix,
+    rpy_from_matrix,
+    transform_from_xyz_rpy_deg,
+)
+from pipeslam.types import EncoderSample, ImuSample
+
+
+def _circle_mission(radius: float, speed: float, yaw_offset: float, T_base_imu: np.ndarray, rate_hz: float = 200.0):
+    """A robot driving a horizontal circle (counter-clockwise) from the origin."""
+    t = np.arange(0.0, 10.0, 1.0 / rate_hz)
+    yaw = speed * t / radius
+    R_world_base = matrix_from_rpy(np.column_stack([np.zeros_like(t), np.zeros_like(t), yaw + yaw_offset]))
+    R_world_imu = R_world_base @ T_base_imu[:3, :3]
+    imu = [ImuSample(int(ti * 1e9) + 5, quaternion_from_matrix(R), None, None) for ti, R in zip(t, R_world_imu, strict=True)]
+    enc = [EncoderSample(int(ti * 1e9), speed * ti) for ti in t]
+    truth_xy = np.column_stack([radius * np.sin(yaw), radius * (1 - np.cos(yaw))])
+    return t, imu, enc, truth_xy, yaw
+
+
+def test_circle_in_the_map_frame_with_yaw_removed_and_imu_extrinsic() -> None:
+    T_base_imu = transform_from_xyz_rpy_deg([0.1, 0.0, 0.05], [180.0, 0.0, 90.0])
+    t, imu, enc, truth_xy, yaw = _circle_mission(2.0, 0.2, yaw_offset=1.3, T_base_imu=T_base_imu)
+    dr = DeadReckoning(T_base_imu)
+    for s_imu, s_enc in zip(imu, enc, strict=True):  # interleaved as a bag would give them
+        dr.add_encoder(s_enc)
+        dr.add_imu(s_imu)
+    traj = dr.trajectory()
+    assert len(traj) == len(t)
+    np.testing.assert_allclose(traj.positions[0], 0.0, atol=1e-12)
+    # midpoint integration of a circle: error ~ (v dt)^2 / R per step, tiny here
+    np.testing.assert_allclose(traj.positions[:, :2], truth_xy, atol=2e-4)
+    np.testing.assert_allclose(traj.positions[:, 2], 0.0, atol=1e-9)
+    np.testing.assert_allclose(rpy_from_matrix(traj.T_map_base[-1, :3, :3])[2], np.angle(np.exp(1j * yaw[-1])), atol=1e-4)
+
+
+def test_poses_at_interpolates_between_encoder_samples() -> None:
+    t, imu, enc, truth_xy, _ = _circle_mission(5.0, 0.1, 0.0, np.eye(4), rate_hz=20.0)
+    dr = DeadReckoning(np.eye(4))
+    for s in imu:
+        dr.add_imu(s)
+    for s in enc:
+        dr.add_encoder(s)
+    mid = np.array([(enc[3].t_ns + enc[4].t_ns) // 2])
+    p = dr.poses_at(mid)[0, :3, 3]
+    np.testing.assert_allclose(p[:2], 0.5 * (truth_xy[3] + truth_xy[4]), atol=1e-5)
+
+
+def test_encoder_waits_for_imu_then_finish_flushes() -> None:
+    dr = DeadReckoning(np.eye(4))
+    dr.add_imu(ImuSample(0, np.array([0.0, 0.0, 0.0, 1.0]), None, None))
+    dr.add_encoder(EncoderSample(10, 0.0))
+    dr.add_encoder(EncoderSample(20, 0.5))
+    assert dr.ready_until_ns is None  # IMU has not reached t = 10 ns yet
+    dr.finish_imu()
+    assert dr.ready_until_ns == 20
+    np.testing.assert_allclose(dr.trajectory().positions[-1], [0.5, 0.0, 0.0])
+
+
+def test_gyro_only_imu_starts_from_gravity() -> None:
+    R_true = matrix_from_rpy([0.1, -0.2, 0.0])
+    f = R_true.T @ np.array([0.0, 0.0, 9.81])
+    np.testing.assert_allclose(gravity_aligned_rotation(f), R_true, atol=1e-12)
+    dr = DeadReckoning(np.eye(4))
+    for k in range(101):  # yaw rate 0.1 rad/s about base z for 1 s
+        dr.add_imu(ImuSample(k * 10_000_000, None, R_true.T @ np.array([0.0, 0.0, 0.1]), f))
+    dr.add_encoder(EncoderSample(0, 0.0))
+    dr.add_encoder(EncoderSample(1_000_000_000, 1.0))
+    T = dr.trajectory().T_map_base
+    yaw_change = np.arccos(np.clip((np.trace(T[0, :3, :3].T @ T[1, :3, :3]) - 1) / 2, -1, 1))
+    assert yaw_change == pytest.approx(0.1, abs=1e-6)
+
+
+def test_no_encoder_is_an_estimation_error() -> None:
+    with pytest.raises(EstimationError, match="no encoder sample"):
+        DeadReckoning(np.eye(4)).trajectory()

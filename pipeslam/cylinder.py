@@ -1,0 +1,542 @@
+"""Cylinder fits: the LiDAR paper's Levenberg–Marquardt fit and a robust weighted variant.
+
+Model
+-----
+A cylinder is an axis line through ``P₀`` with unit direction ``d`` and a
+radius ``R``.  The residual of a point ``Pᵢ`` is its signed distance from the
+surface (metres, positive outside)::
+
+    eᵢ = ‖(Pᵢ − P₀) × d‖ − R
+
+Parametrisation
+---------------
+Every fit is expressed in a *fit frame* ``T_world_fit`` (4×4) with five
+parameters ``x = [Y0, Z0, R, φ, θ]``::
+
+    P₀ = T_world_fit · (0, Y0, Z0)
+    d  = R_world_fit · (cos φ cos θ, sin φ cos θ, sin θ)
+
+The paper's fit (:func:`fit_cylinder_paper`) uses the world axes with the
+origin moved to ``x = x̄`` (the mean x of the points): the axis point's X is
+fixed, as in the paper, whose pipe ran along x.  It is singular for an axis
+near ±z.  The robust fit (:func:`fit_cylinder`) re-centres the frame at every
+iteration on the current axis point with its x axis along the current axis,
+so the parameters start at ``(0, 0, R, 0, 0)`` for any axis direction and the
+singularity ``θ = ±90°`` is never approached.  The covariance of a result is
+the 5×5 covariance of ``x`` in the result's own ``T_world_fit``; for the robust
+fit that frame has its origin at the reported axis point and columns
+``[d, e₁, e₂]``, so ``covariance[:2, :2]`` is the axis position's covariance
+across the axis at the point nearest the inliers' centroid.
+
+Precision
+---------
+With normalised weights ``wᵢ`` (mean 1; ``wᵢ ∝ 1/σᵢ²`` given per-point radial
+noise ``σᵢ``), ``σ0 = sqrt(Σ wᵢeᵢ² / (n − 5))`` and the covariance is
+``σ0² (JᵀWJ)⁻¹`` at the solution; the diameter's 2σ precision is ``4 σ_R``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import least_squares
+from scipy.spatial import cKDTree
+
+from pipeslam.errors import EstimationError, InputError
+
+__all__ = [
+    "CylinderFit",
+    "axis_frame",
+    "cylinder_residuals",
+    "estimate_normals",
+    "fit_cylinder",
+    "fit_cylinder_paper",
+    "ransac_cylinder",
+]
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+_GATE_K = 3.0  # inlier gate: |e/σᵢ| < k · robust scale
+_MAX_GATE_ROUNDS = 12
+_MAD_TO_SIGMA = 1.4826
+
+
+@dataclass(frozen=True)
+class CylinderFit:
+    """A fitted cylinder with its precision.
+
+    Attributes
+    ----------
+    point : ndarray, shape (3,)
+        Axis point nearest the centroid of the inliers (world frame of the points), m.
+    direction : ndarray, shape (3,)
+        Unit axis direction.
+    radius_m : float
+        Radius R.
+    covariance : ndarray, shape (5, 5)
+        Covariance of ``[Y0, Z0, R, φ, θ]`` in ``T_world_fit`` (m², rad²).
+    radius_sigma_m : float
+        1σ of the radius (the diameter's σ is twice this).
+    sigma0_m : float
+        ``sqrt(Σ wᵢeᵢ² / (n − 5))`` over the inliers (weights of mean 1).
+    rmse_m : float
+        ``sqrt(Σ eᵢ² / n)`` over the inliers (unweighted).
+    inliers : ndarray of bool, shape (N,)
+        Points used in the final solve.
+    n_iterations : int
+        Levenberg–Marquardt iterations (Jacobian evaluations) in total.
+    converged : bool
+        Whether the last solve met its tolerance (and the inlier set settled).
+    T_world_fit : ndarray, shape (4, 4)
+        The frame of the parametrisation of ``covariance`` (see the module notes).
+    """
+
+    point: FloatArray
+    direction: FloatArray
+    radius_m: float
+    covariance: FloatArray
+    radius_sigma_m: float
+    sigma0_m: float
+    rmse_m: float
+    inliers: BoolArray
+    n_iterations: int
+    converged: bool
+    T_world_fit: FloatArray
+
+    @property
+    def diameter_m(self) -> float:
+        """Diameter ``2R`` (m)."""
+        return 2.0 * self.radius_m
+
+    @property
+    def diameter_precision_2sigma_m(self) -> float:
+        """Two standard deviations of the diameter, ``4 σ_R`` (m)."""
+        return 4.0 * self.radius_sigma_m
+
+
+def cylinder_residuals(
+    points: ArrayLike, point: ArrayLike, direction: ArrayLike, radius: float
+) -> FloatArray:
+    """Signed distances ``‖(Pᵢ − P₀) × d‖ − R`` of points (N, 3) from a cylinder, m (N,)."""
+    p = np.asarray(points, dtype=float)
+    d = np.asarray(direction, dtype=float)
+    d = d / np.linalg.norm(d)
+    return np.linalg.norm(np.cross(p - np.asarray(point, dtype=float), d), axis=1) - float(radius)
+
+
+def axis_frame(point: ArrayLike, direction: ArrayLike) -> FloatArray:
+    """``T_world_fit`` (4×4) with origin ``point`` and columns ``[d, e₁, e₂]`` (right-handed)."""
+    d = np.asarray(direction, dtype=float)
+    d = d / np.linalg.norm(d)
+    helper = np.eye(3)[int(np.argmin(np.abs(d)))]
+    e1 = np.cross(d, helper)
+    e1 /= np.linalg.norm(e1)
+    T = np.eye(4)
+    T[:3, :3] = np.column_stack([d, e1, np.cross(d, e1)])
+    T[:3, 3] = np.asarray(point, dtype=float)
+    return T
+
+
+def _direction(phi: float, theta: float) -> FloatArray:
+    return np.array([np.cos(phi) * np.cos(theta), np.sin(phi) * np.cos(theta), np.sin(theta)])
+
+
+def _residuals_jacobian(p_fit: FloatArray, x: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Residuals (N,) and their Jacobian (N, 5) w.r.t. ``[Y0, Z0, R, φ, θ]`` in the fit frame.
+
+    With ``v = p − P₀``, ``u = v − (v·d) d`` and ``ρ = ‖u‖``: ``∂ρ/∂P₀ = −u/ρ``,
+    ``∂ρ/∂d = −(v·d) v/ρ`` and ``∂e/∂R = −1``.
+    """
+    y0, z0, radius, phi, theta = x
+    d = _direction(phi, theta)
+    d_phi = np.array([-np.sin(phi) * np.cos(theta), np.cos(phi) * np.cos(theta), 0.0])
+    d_theta = np.array([-np.cos(phi) * np.sin(theta), -np.sin(phi) * np.sin(theta), np.cos(theta)])
+    v = p_fit - np.array([0.0, y0, z0])
+    vd = v @ d
+    u = v - vd[:, None] * d
+    rho = np.maximum(np.linalg.norm(u, axis=1), 1e-12)
+    J = np.empty((len(p_fit), 5))
+    J[:, 0] = -u[:, 1] / rho
+    J[:, 1] = -u[:, 2] / rho
+    J[:, 2] = -1.0
+    g = -(vd / rho)[:, None] * v
+    J[:, 3] = g @ d_phi
+    J[:, 4] = g @ d_theta
+    return rho - radius, J
+
+
+def _to_fit(points: FloatArray, T_world_fit: FloatArray) -> FloatArray:
+    return (points - T_world_fit[:3, 3]) @ T_world_fit[:3, :3]
+
+
+def _check_points(points: ArrayLike, minimum: int) -> FloatArray:
+    p = np.asarray(points, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise InputError(f"points must have shape (N, 3), got {p.shape}")
+    if len(p) < minimum:
+        raise InputError(f"a cylinder fit needs at least {minimum} points, got {len(p)}")
+    if not np.all(np.isfinite(p)):
+        raise InputError("points hold NaN or inf values; drop them before fitting")
+    return p
+
+
+def _unpack_init(init: object) -> tuple[FloatArray, FloatArray, float]:
+    if isinstance(init, CylinderFit):
+        return init.point, init.direction, init.radius_m
+    try:
+        point, direction, radius = init  # type: ignore[misc]
+    except (TypeError, ValueError) as err:
+        raise InputError("init must be a CylinderFit or (point, direction, radius)") from err
+    d = np.asarray(direction, dtype=float)
+    return np.asarray(point, dtype=float), d / np.linalg.norm(d), float(radius)
+
+
+def _finish(
+    points: FloatArray,
+    weights: FloatArray,
+    inliers: BoolArray,
+    T_world_fit: FloatArray,
+    x: FloatArray,
+    n_iterations: int,
+    converged: bool,
+) -> CylinderFit:
+    """Covariance, σ0 and RMSE at the solution ``x`` over the inliers."""
+    p_fit = _to_fit(points[inliers], T_world_fit)
+    w = weights[inliers] / np.mean(weights[inliers])
+    e, J = _residuals_jacobian(p_fit, x)
+    n = len(e)
+    sigma0 = float(np.sqrt(np.sum(w * e**2) / (n - 5)))
+    normal = J.T @ (w[:, None] * J)
+    covariance = sigma0**2 * np.linalg.pinv(normal)
+    d = T_world_fit[:3, :3] @ _direction(x[3], x[4])
+    p0 = T_world_fit[:3, :3] @ np.array([0.0, x[0], x[1]]) + T_world_fit[:3, 3]
+    centroid = points[inliers].mean(axis=0)
+    point = p0 + ((centroid - p0) @ d) * d
+    return CylinderFit(
+        point=point,
+        direction=d,
+        radius_m=float(abs(x[2])),
+        covariance=covariance,
+        radius_sigma_m=float(np.sqrt(covariance[2, 2])),
+        sigma0_m=sigma0,
+        rmse_m=float(np.sqrt(np.mean(e**2))),
+        inliers=inliers,
+        n_iterations=n_iterations,
+        converged=converged,
+        T_world_fit=T_world_fit,
+    )
+
+
+def fit_cylinder_paper(points: ArrayLike, init: object = None) -> CylinderFit:
+    """The LiDAR paper's fit: unweighted Levenberg–Marquardt over ``[Y0, Z0, R, φ, θ]``.
+
+    Parameters
+    ----------
+    points : array-like, shape (N, 3)
+        Points on the pipe wall, m; the pipe runs roughly along x (the paper's case).
+    init : CylinderFit or (point, direction, radius), optional
+        Start; by default the axis along x through the points' mean y, z, and the
+        mean distance from it as the radius.
+
+    Returns
+    -------
+    CylinderFit
+        All points are inliers; ``T_world_fit`` is the world frame moved to
+        ``x = x̄``, so ``P₀ = (x̄, Y0, Z0)``; ``σ0 = sqrt(Σeᵢ²/(n − 5))`` and the
+        covariance ``σ0² (JᵀJ)⁻¹``.
+    """
+    p = _check_points(points, 6)
+    T = np.eye(4)
+    T[0, 3] = p[:, 0].mean()
+    p_fit = _to_fit(p, T)
+    if init is None:
+        yz = p_fit[:, 1:].mean(axis=0)
+        radius = float(np.mean(np.linalg.norm(p_fit[:, 1:] - yz, axis=1)))
+        x0 = np.array([yz[0], yz[1], radius, 0.0, 0.0])
+    else:
+        point, d, radius = _unpack_init(init)
+        d = d if d[0] >= 0 else -d
+        if abs(d[0]) < 1e-6:
+            raise InputError("the paper's fit needs an axis not perpendicular to x (X0 is fixed)")
+        p0 = point - T[:3, 3]
+        p0 = p0 + (-p0[0] / d[0]) * d
+        x0 = np.array(
+            [p0[1], p0[2], radius, np.arctan2(d[1], d[0]), np.arcsin(np.clip(d[2], -1, 1))]
+        )
+    result = least_squares(
+        lambda x: _residuals_jacobian(p_fit, x)[0],
+        x0,
+        jac=lambda x: _residuals_jacobian(p_fit, x)[1],
+        method="lm",
+    )
+    inliers = np.ones(len(p), dtype=bool)
+    njev = int(result.njev or result.nfev)
+    return _finish(p, np.ones(len(p)), inliers, T, result.x, njev, bool(result.status > 0))
+
+
+def _lm_local(
+    points: FloatArray,
+    weights: FloatArray,
+    point: FloatArray,
+    direction: FloatArray,
+    radius: float,
+    max_iterations: int,
+) -> tuple[FloatArray, FloatArray, float, int, bool]:
+    """Weighted LM whose frame follows the current axis (no singularity for any direction)."""
+    lam = 1e-3
+    T = axis_frame(point, direction)
+    x = np.array([0.0, 0.0, radius, 0.0, 0.0])
+    e, J = _residuals_jacobian(_to_fit(points, T), x)
+    cost = float(np.sum(weights * e**2))
+    for iteration in range(1, max_iterations + 1):
+        A = J.T @ (weights[:, None] * J)
+        g = J.T @ (weights * e)
+        while True:
+            step = np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-12), -g)
+            x_new = x + step
+            p0 = T[:3, :3] @ np.array([0.0, x_new[0], x_new[1]]) + T[:3, 3]
+            d_new = T[:3, :3] @ _direction(x_new[3], x_new[4])
+            T_new = axis_frame(p0, d_new)
+            x_try = np.array([0.0, 0.0, x_new[2], 0.0, 0.0])
+            e_new, J_new = _residuals_jacobian(_to_fit(points, T_new), x_try)
+            cost_new = float(np.sum(weights * e_new**2))
+            if cost_new <= cost or lam > 1e10:
+                break
+            lam *= 10.0
+        small = np.all(np.abs(step) <= 1e-10 * (1.0 + abs(x[2])))
+        relative = (cost - cost_new) <= 1e-12 * max(cost, 1e-300)
+        if cost_new <= cost:
+            T, x, e, J = T_new, x_try, e_new, J_new
+            cost, lam = cost_new, max(lam / 10.0, 1e-12)
+        if small or relative or lam > 1e10:
+            return T[:3, 3], T[:3, 0], float(x[2]), iteration, bool(small or relative)
+    return T[:3, 3], T[:3, 0], float(x[2]), max_iterations, False
+
+
+def estimate_normals(
+    points: ArrayLike, k: int = 16, at: ArrayLike | None = None, chunk: int = 50_000
+) -> tuple[FloatArray, FloatArray]:
+    """Surface normals by PCA of the ``k`` nearest neighbours.
+
+    Parameters
+    ----------
+    points : array-like, shape (N, 3)
+        The cloud the neighbours are taken from, m.
+    k : int
+        Neighbours per normal.
+    at : array-like, shape (M, 3), optional
+        Where to estimate (default: every point of ``points``).
+
+    Returns
+    -------
+    normals : ndarray, shape (M, 3)
+        Unit eigenvectors of the smallest eigenvalue of each neighbourhood's covariance
+        (sign arbitrary).
+    roughness : ndarray, shape (M,)
+        ``sqrt(λ_min)`` of each neighbourhood, m: the local scatter off the tangent plane.
+    """
+    p = np.asarray(points, dtype=float)
+    q = p if at is None else np.asarray(at, dtype=float)
+    k = int(min(k, len(p)))
+    _, idx = cKDTree(p).query(q, k=k)
+    normals = np.empty((len(q), 3))
+    roughness = np.empty(len(q))
+    for start in range(0, len(q), chunk):  # chunks bound memory, each is vectorised
+        nb = p[idx[start : start + chunk]]
+        centred = nb - nb.mean(axis=1, keepdims=True)
+        cov = np.einsum("nki,nkj->nij", centred, centred) / k
+        values, vectors = np.linalg.eigh(cov)
+        normals[start : start + chunk] = vectors[:, :, 0]
+        roughness[start : start + chunk] = np.sqrt(np.maximum(values[:, 0], 0.0))
+    return normals, roughness
+
+
+def ransac_cylinder(
+    points: ArrayLike,
+    normals: ArrayLike,
+    *,
+    radius_range: tuple[float, float] | None = None,
+    threshold: float | None = None,
+    max_normal_angle_deg: float = 30.0,
+    n_hypotheses: int = 500,
+    n_score: int = 2000,
+    seed: int = 0,
+) -> tuple[FloatArray, FloatArray, float, float]:
+    """Cylinder hypotheses from pairs of points with normals; the best one by its score.
+
+    Two surface points ``pᵢ, pⱼ`` with normals ``nᵢ, nⱼ`` give the axis
+    ``d = nᵢ × nⱼ / ‖nᵢ × nⱼ‖``; the axis point is the midpoint of the closest
+    points of the two normal lines and the radius their mean distance to it.
+    Each hypothesis inside ``radius_range`` is scored on up to ``n_score``
+    points: without ``threshold`` by the median of ``|eᵢ|`` (least median of
+    squares, needs over half inliers); with it by the MSAC cost
+    ``Σ min(eᵢ², t²)``, a point whose normal is more than
+    ``max_normal_angle_deg`` off the radial direction counting as ``t``.
+
+    Returns
+    -------
+    point, direction, radius, score
+        The best hypothesis (m, unit, m) and its score (m or m²).
+    """
+    p = np.asarray(points, dtype=float)
+    n = np.asarray(normals, dtype=float)
+    rng = np.random.default_rng(seed)
+    pairs = rng.integers(0, len(p), size=(n_hypotheses, 2))
+    ni, nj = n[pairs[:, 0]], n[pairs[:, 1]]
+    pi, pj = p[pairs[:, 0]], p[pairs[:, 1]]
+    d = np.cross(ni, nj)
+    s = np.linalg.norm(d, axis=1)
+    good = s > 0.2
+    d = d[good] / s[good, None]
+    ni, nj, pi, pj = ni[good], nj[good], pi[good], pj[good]
+    pi = pi - np.sum(pi * d, axis=1)[:, None] * d
+    pj = pj - np.sum(pj * d, axis=1)[:, None] * d
+    w = pi - pj
+    b = np.sum(ni * nj, axis=1)
+    dw, ew = np.sum(ni * w, axis=1), np.sum(nj * w, axis=1)
+    den = 1.0 - b**2
+    centre = 0.5 * (
+        pi + ((b * ew - dw) / den)[:, None] * ni + pj + ((ew - b * dw) / den)[:, None] * nj
+    )
+    radius = 0.5 * (np.linalg.norm(pi - centre, axis=1) + np.linalg.norm(pj - centre, axis=1))
+    if radius_range is not None:
+        keep = (radius >= radius_range[0]) & (radius <= radius_range[1])
+        d, centre, radius = d[keep], centre[keep], radius[keep]
+    if len(radius) == 0:
+        raise EstimationError(
+            "no cylinder hypothesis within the radius range from the point normals"
+        )
+    pick = rng.choice(len(p), size=min(n_score, len(p)), replace=False)
+    ps, ns = p[pick], n[pick]
+    v = ps[None, :, :] - centre[:, None, :]  # (H, K, 3)
+    u = v - np.einsum("hkc,hc->hk", v, d)[:, :, None] * d[:, None, :]
+    rho = np.maximum(np.linalg.norm(u, axis=2), 1e-12)
+    e = np.abs(rho - radius[:, None])
+    if threshold is None:
+        score = np.median(e, axis=1)
+    else:
+        cos_radial = np.abs(np.einsum("hkc,kc->hk", u, ns)) / rho
+        e = np.where(cos_radial >= np.cos(np.radians(max_normal_angle_deg)), e, threshold)
+        score = np.sum(np.minimum(e, threshold) ** 2, axis=1)
+    best = int(np.argmin(score))
+    return centre[best], d[best], float(radius[best]), float(score[best])
+
+
+def _weights(n: int, weights: ArrayLike | None, sigmas: ArrayLike | None) -> FloatArray:
+    w = np.ones(n)
+    if weights is not None:
+        given = np.asarray(weights, dtype=float)
+        if given.shape != (n,) or np.any(~np.isfinite(given)) or np.any(given < 0):
+            raise InputError(
+                f"weights must be finite, >= 0 and of shape ({n},), got shape {given.shape}"
+            )
+        w = w * given
+    if sigmas is not None:
+        sig = np.asarray(sigmas, dtype=float)
+        if sig.shape != (n,) or np.any(~np.isfinite(sig)) or np.any(sig <= 0):
+            raise InputError(
+                f"sigmas must be finite, > 0 and of shape ({n},), got shape {sig.shape}"
+            )
+        w = w / sig**2
+    return w
+
+
+def _gate(
+    points: FloatArray,
+    w: FloatArray,
+    inliers: BoolArray,
+    point: FloatArray,
+    d: FloatArray,
+    r: float,
+) -> BoolArray:
+    """Points whose normalised residual ``|eᵢ √wᵢ|`` is below k × the inliers' robust scale."""
+    z = np.abs(cylinder_residuals(points, point, d, r)) * np.sqrt(w / np.mean(w[inliers]))
+    scale = max(
+        _MAD_TO_SIGMA * float(np.median(z[inliers])), 1e-9 * max(r, 1.0)
+    )  # floor: round-off
+    return (w > 0) & (z <= _GATE_K * scale)
+
+
+def fit_cylinder(
+    points: ArrayLike,
+    *,
+    weights: ArrayLike | None = None,
+    sigmas: ArrayLike | None = None,
+    init: object = None,
+    radius_range: tuple[float, float] | None = None,
+    robust: bool = True,
+    max_iterations: int = 50,
+    seed: int = 0,
+) -> CylinderFit:
+    """Weighted, gated Levenberg–Marquardt cylinder fit for any axis direction.
+
+    Parameters
+    ----------
+    points : array-like, shape (N, 3)
+        Points on the surface (any frame), m.
+    weights : array-like, shape (N,), optional
+        Non-negative weights (0 drops a point), multiplied with ``1/σᵢ²``.
+    sigmas : array-like, shape (N,), optional
+        1σ radial noise of each point (from range and incidence), m.
+    init : CylinderFit or (point, direction, radius), optional
+        Start; by default RANSAC on point+normal pairs (:func:`ransac_cylinder`, median score).
+    radius_range : (min, max), optional
+        Allowed radii (m); hypotheses outside are discarded and a result outside raises.
+    robust : bool
+        Iterate inlier gating ``|eᵢ/σᵢ| < 3 ŝ`` (``ŝ`` = 1.4826 × median over the inliers)
+        to convergence; otherwise one solve over all points with ``w > 0``.
+    max_iterations : int
+        Levenberg–Marquardt iterations per solve.
+    seed : int
+        Seed of the RANSAC initialisation.
+
+    Returns
+    -------
+    CylinderFit
+        Covariance ``σ0² (JᵀWJ)⁻¹`` over the inliers in the axis frame at ``point``.
+
+    Raises
+    ------
+    InputError
+        Bad shapes, non-finite values, too few points.
+    EstimationError
+        No hypothesis or a result outside ``radius_range``, or too few inliers.
+    """
+    p = _check_points(points, 6 if init is not None else 10)
+    w = _weights(len(p), weights, sigmas)
+    if init is None:
+        sample = p[np.random.default_rng(seed).permutation(len(p))[:4000]]
+        normals, _ = estimate_normals(p, at=sample)
+        point, d, radius, _ = ransac_cylinder(sample, normals, radius_range=radius_range, seed=seed)
+    else:
+        point, d, radius = _unpack_init(init)
+    inliers = _gate(p, w, w > 0, point, d, radius) if robust else w > 0
+    total, converged, settled = 0, False, not robust
+    for _ in range(_MAX_GATE_ROUNDS if robust else 1):
+        if np.count_nonzero(inliers) < 6:
+            raise EstimationError(
+                f"only {np.count_nonzero(inliers)} points fit the cylinder; need 6"
+            )
+        point, d, radius, iterations, converged = _lm_local(
+            p[inliers], w[inliers], point, d, radius, max_iterations
+        )
+        total += iterations
+        if not robust:
+            break
+        gated = _gate(p, w, inliers, point, d, radius)
+        if np.array_equal(gated, inliers):
+            settled = True
+            break
+        inliers = gated
+    converged = converged and settled
+    if radius_range is not None and not radius_range[0] <= radius <= radius_range[1]:
+        raise EstimationError(
+            f"fitted radius {radius:.6g} m is outside the radius range {list(radius_range)}"
+        )
+    d = d if d[int(np.argmax(np.abs(d)))] > 0 else -d
+    centroid = p[inliers].mean(axis=0)
+    T = axis_frame(point + ((centroid - point) @ d) * d, d)
+    return _finish(p, w, inliers, T, np.array([0.0, 0.0, radius, 0.0, 0.0]), total, converged)

@@ -37,6 +37,7 @@ __all__ = [
     "ReaderConfig",
     "ReportConfig",
     "RingConfig",
+    "RingFrontendConfig",
     "config_to_yaml",
     "load_config",
     "parse_override",
@@ -147,10 +148,25 @@ class LidarFrontendConfig(_Section):
     local_map_voxel_m: float = Field(0.01, gt=0.0)
 
 
+class RingFrontendConfig(_Section):
+    """Laser-ring front end: triangulation noise, frame skipping, reflections, per-frame fit."""
+
+    sigma_rc_px: float = Field(0.3, gt=0.0, description="1-sigma sub-pixel noise of the image radius r_c")
+    min_valid_points: int = Field(20, ge=6, description="skip frames with fewer triangulated points")
+    deviation_sigma: float = Field(4.0, gt=0.0, description="wall band in robust residual sigmas")
+    deviation_min_m: float = Field(0.001, gt=0.0, description="narrowest wall half-band (m)")
+    history_frames: int = Field(5, ge=0, description="previous fits a reflection must also stand out from")
+    tilt_prior_sigma_deg: float = Field(
+        5.0, gt=0.0, description="prior 1-sigma of the pipe axis tilt about the base x axis"
+    )
+    fit_max_iterations: int = Field(30, ge=1)
+
+
 class FrontendConfig(_Section):
     """LiDAR and ring front-end settings (filled in by the front-end modules)."""
 
     lidar: LidarFrontendConfig = LidarFrontendConfig()
+    ring: RingFrontendConfig = RingFrontendConfig()
 
 
 class EstimatorConfig(_Section):

@@ -186,12 +186,11 @@ def _check_points(points: ArrayLike, minimum: int) -> FloatArray:
 def _unpack_init(init: object) -> tuple[FloatArray, FloatArray, float]:
     if isinstance(init, CylinderFit):
         return init.point, init.direction, init.radius_m
-    try:
-        point, direction, radius = init  # type: ignore[misc]
-    except (TypeError, ValueError) as err:
-        raise InputError("init must be a CylinderFit or (point, direction, radius)") from err
-    d = np.asarray(direction, dtype=float)
-    return np.asarray(point, dtype=float), d / np.linalg.norm(d), float(radius)
+    if not isinstance(init, tuple | list) or len(init) != 3:
+        raise InputError("init must be a CylinderFit or (point, direction, radius)")
+    point, direction, radius = init
+    d: FloatArray = np.asarray(direction, dtype=np.float64)
+    return np.asarray(point, dtype=np.float64), d / np.linalg.norm(d), float(radius)
 
 
 def _finish(
@@ -210,7 +209,7 @@ def _finish(
     n = len(e)
     sigma0 = float(np.sqrt(np.sum(w * e**2) / (n - 5)))
     normal = J.T @ (w[:, None] * J)
-    covariance = sigma0**2 * np.linalg.pinv(normal)
+    covariance = np.asarray(sigma0**2 * np.linalg.pinv(normal), dtype=np.float64)
     d = T_world_fit[:3, :3] @ _direction(x[3], x[4])
     p0 = T_world_fit[:3, :3] @ np.array([0.0, x[0], x[1]]) + T_world_fit[:3, 3]
     centroid = points[inliers].mean(axis=0)

@@ -1,0 +1,129 @@
+"""Covariance consistency: the normalised estimation error squared (NEES) of each pose.
+
+For a pose estimate ``T_est`` with covariance ``P`` of a right perturbation
+``T_true = T_est · Exp(e)`` (GTSAM's tangent order ``[rx ry rz tx ty tz]``,
+so ``e`` lives in the base frame), the error is
+``e = Log(T_est⁻¹ · T_true)`` and ``NEES = eᵀ P⁻¹ e``.  A consistent
+estimator gives NEES ~ χ²₆: mean 6, and 95 % of the poses below
+``χ²₆(0.95) ≈ 12.59``.  A covariance ``k`` times too small gives a mean of ``6k``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.stats import chi2
+
+from pipeslam.errors import InputError
+from pipeslam.evaluation.association import associate
+from pipeslam.evaluation.trajectory import align_se3
+from pipeslam.geometry import invert, skew, so3_log
+from pipeslam.types import Trajectory
+
+__all__ = ["nees", "nees_values", "se3_log"]
+
+FloatArray = NDArray[np.float64]
+DOF = 6
+CONFIDENCE = 0.95
+
+
+def se3_log(T: FloatArray) -> FloatArray:
+    """SE(3) logarithm ``[ω, v]`` (N, 6) of transforms (N, 4, 4), GTSAM's ``Pose3.Logmap``.
+
+    ``ω = Log(R)``; ``v = V(ω)⁻¹ t`` with
+    ``V⁻¹ = I − ½[ω]× + (1/θ²)(1 − θ sin θ / (2(1 − cos θ)))[ω]×²``, θ = |ω|
+    (series ``1/12 + θ²/720`` for the last coefficient near θ = 0).
+    """
+    omega = so3_log(T[:, :3, :3]).reshape(-1, 3)
+    theta = np.linalg.norm(omega, axis=1)
+    small = theta < 1e-4
+    th = np.where(small, 1.0, theta)
+    coef = np.where(
+        small,
+        1.0 / 12.0 + theta**2 / 720.0,
+        (1.0 - th * np.sin(th) / (2.0 * (1.0 - np.cos(th)))) / th**2,
+    )
+    W = skew(omega)
+    V_inv = np.eye(3) - 0.5 * W + coef[:, None, None] * (W @ W)
+    v = np.einsum("nij,nj->ni", V_inv, T[:, :3, 3])
+    return np.hstack([omega, v])
+
+
+def nees_values(T_est: FloatArray, T_true: FloatArray, cov: FloatArray) -> FloatArray:
+    """NEES (N,) of estimates ``T_est`` (N, 4, 4) with covariances ``cov`` (N, 6, 6) against ``T_true``.
+
+    Raises
+    ------
+    InputError
+        When a covariance is not symmetric positive definite.
+    """
+    e = se3_log(invert(T_est) @ T_true)
+    sym = 0.5 * (cov + np.swapaxes(cov, -1, -2))
+    try:
+        L = np.linalg.cholesky(sym)
+    except np.linalg.LinAlgError as err:
+        bad = int(np.argmin(np.linalg.eigvalsh(sym).min(axis=1)))
+        raise InputError(f"covariance of pose {bad} is not positive definite") from err
+    y = np.linalg.solve(L, e[:, :, None])[:, :, 0]
+    return np.sum(y**2, axis=1)
+
+
+def _summary(values: FloatArray, bound: float) -> dict[str, float]:
+    mean = float(np.mean(values))
+    return {
+        "mean_nees": mean,
+        "ratio_to_dof": mean / DOF,
+        "median_nees": float(np.median(values)),
+        "fraction_within_95": float(np.mean(values <= bound)),
+    }
+
+
+def nees(est: Trajectory, truth: Trajectory, *, max_dt_s: float = 0.01) -> dict[str, Any]:
+    """NEES of the estimated poses with covariances, unaligned and SE(3)-aligned.
+
+    Parameters
+    ----------
+    est
+        ``T_map_base`` with ``covariance`` (N, 6, 6), tangent ``[rx ry rz tx ty tz]``
+        of a right perturbation.
+    truth
+        True ``T_map_base``.  The map frame is defined (origin at the first
+        pose, z up, first yaw 0), so the unaligned NEES is the one that
+        counts; the aligned variant first moves the estimate by the rigid
+        transform of :func:`~pipeslam.evaluation.trajectory.align_se3`
+        (left-multiplied, so the base-frame covariances are unchanged).
+    max_dt_s
+        Stamp tolerance of the association, seconds.
+
+    Returns
+    -------
+    dict
+        ``poses``, ``dof`` (6), ``chi2_95`` (the bound), and ``unaligned`` /
+        ``aligned`` each with ``mean_nees``, ``ratio_to_dof``, ``median_nees``
+        and ``fraction_within_95``.
+
+    Raises
+    ------
+    InputError
+        When ``est`` has no covariance, a covariance is not positive definite
+        or no poses associate.
+    """
+    if est.covariance is None:
+        raise InputError("the estimated trajectory has no covariances")
+    assoc = associate(est, truth, max_dt_s=max_dt_s)
+    T_est = est.T_map_base[assoc.idx_est]
+    T_true = truth.T_map_base[assoc.idx_truth]
+    cov = est.covariance[assoc.idx_est]
+    T_align, method = align_se3(assoc.evo_est, assoc.evo_truth)
+    bound = float(chi2.ppf(CONFIDENCE, DOF))
+    aligned = _summary(nees_values(T_align @ T_est, T_true, cov), bound)
+    aligned["alignment"] = method
+    return {
+        "poses": len(assoc),
+        "dof": DOF,
+        "chi2_95": bound,
+        "unaligned": _summary(nees_values(T_est, T_true, cov), bound),
+        "aligned": aligned,
+    }

@@ -1,0 +1,129 @@
+"""Reading a run folder and a truth folder for evaluation, with checks that name the file.
+
+Run folder (``pipeslam run --out DIR``): ``trajectory.tum``, ``report.json``
+and optionally ``covariance.npz`` (``t`` (N,) seconds, ``cov`` (N, 6, 6),
+tangent ``[rx ry rz tx ty tz]``).  Truth folder (``pipeslam simulate``):
+``truth.tum`` and ``truth.json`` (schema in docs/architecture.md).
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pipeslam.errors import InputError
+from pipeslam.io.tum import read_tum
+from pipeslam.types import Trajectory
+
+__all__ = ["read_covariances", "read_json", "read_run", "read_truth"]
+
+COVARIANCE_STAMP_TOL_NS = 1_000_000
+_ITEM_FIELDS = {
+    "anomalies": ("chainage_m",),
+    "segments": ("start_m", "end_m", "diameter_m"),
+    "pieces": ("start_m", "end_m", "diameter_m"),
+}
+_KINDS: dict[str, tuple[type, ...]] = {"number": (int, float), "list": (list,), "object": (dict,)}
+
+
+def _require(path: Path) -> Path:
+    if not path.is_file():
+        raise InputError(f"{path}: file not found")
+    return path
+
+
+def read_json(path: Path, required: dict[str, str]) -> dict[str, Any]:
+    """Load a JSON object; each ``required`` key must hold a "number", "list" or "object"."""
+    try:
+        data = json.loads(_require(path).read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        raise InputError(f"{path}: not readable JSON ({err})") from err
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: expected a JSON object, got {type(data).__name__}")
+    for key, kind in required.items():
+        value = data.get(key)
+        if not isinstance(value, _KINDS[kind]) or isinstance(value, bool):
+            raise InputError(f"{path}: key '{key}' missing or not a {kind}")
+    for key, fields in _ITEM_FIELDS.items():
+        items = data.get(key) or []
+        if not isinstance(items, list):
+            raise InputError(f"{path}: key '{key}' is not a list")
+        for i, item in enumerate(items):
+            if (
+                not isinstance(item, dict)
+                or "kind" not in item
+                or not all(_is_number(item.get(f)) for f in fields)
+            ):
+                raise InputError(
+                    f"{path}: {key}[{i}] needs numbers {', '.join(fields)} and a 'kind'"
+                )
+    return data
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def read_covariances(path: Path, trajectory: Trajectory) -> Trajectory:
+    """The poses of ``trajectory`` that have a covariance in ``path``, with those covariances.
+
+    Each ``t`` of the file is paired with the trajectory stamp nearest to it
+    (within 1 ms); stamps of the file without a pose are an error.
+    """
+    try:
+        with np.load(path) as npz:
+            if "t" not in npz or "cov" not in npz:
+                raise InputError(f"{path}: needs arrays 't' and 'cov', has {sorted(npz.files)}")
+            t, cov = np.asarray(npz["t"], dtype=float), np.asarray(npz["cov"], dtype=float)
+    except (OSError, ValueError, zipfile.BadZipFile) as err:
+        raise InputError(f"{path}: not a readable .npz ({err})") from err
+    if t.ndim != 1 or cov.shape != (t.shape[0], 6, 6):
+        raise InputError(
+            f"{path}: expected t (N,) and cov (N, 6, 6), got t {t.shape} and cov {cov.shape}"
+        )
+    if t.shape[0] == 0 or len(trajectory) == 0:
+        raise InputError(f"{path}: no covariances or no poses to attach them to")
+    t_ns = np.round(t * 1e9).astype(np.int64)
+    stamps = trajectory.t_ns
+    hi = np.clip(np.searchsorted(stamps, t_ns), 0, len(stamps) - 1)
+    lo = np.clip(hi - 1, 0, len(stamps) - 1)
+    idx = np.where(np.abs(stamps[lo] - t_ns) <= np.abs(stamps[hi] - t_ns), lo, hi)
+    orphan = (np.abs(stamps[idx] - t_ns) > COVARIANCE_STAMP_TOL_NS) | np.r_[
+        False, np.diff(idx) <= 0
+    ]
+    if np.any(orphan):
+        bad = int(np.argmax(orphan))
+        raise InputError(
+            f"{path}: t[{bad}] = {t[bad]:.6f} s has no pose of its own in trajectory.tum"
+        )
+    return Trajectory(
+        t_ns=trajectory.t_ns[idx], T_map_base=trajectory.T_map_base[idx], covariance=cov
+    )
+
+
+def read_run(run_dir: Path) -> tuple[Trajectory, Trajectory | None, dict[str, Any]]:
+    """Estimated poses, the poses with covariances (None without covariance.npz), report.json."""
+    run_dir = Path(run_dir)
+    est = read_tum(_require(run_dir / "trajectory.tum"))
+    report = read_json(run_dir / "report.json", {"diameter": "object", "anomalies": "list"})
+    if not isinstance(report["diameter"].get("value_m"), int | float):
+        raise InputError(
+            f"{run_dir / 'report.json'}: key 'diameter.value_m' missing or not a number"
+        )
+    cov_path = run_dir / "covariance.npz"
+    with_cov = read_covariances(cov_path, est) if cov_path.is_file() else None
+    return est, with_cov, report
+
+
+def read_truth(truth_dir: Path) -> tuple[Trajectory, dict[str, Any]]:
+    """True poses (truth.tum) and the pipe description (truth.json)."""
+    truth_dir = Path(truth_dir)
+    poses = read_tum(_require(truth_dir / "truth.tum"))
+    truth = read_json(
+        truth_dir / "truth.json", {"diameter_m": "number", "pieces": "list", "anomalies": "list"}
+    )
+    return poses, truth

@@ -1,0 +1,206 @@
+"""Cylinder factor: the wall points a keyframe saw lie on its pipe piece's cylinder.
+
+Variables: ``X(k) = T_map_base = (R_x, t_x)``, ``A(j) = T_map_axis = (R_a, t_a)``
+(axis frame: x along the pipe axis, origin on it) and ``R(j) = [r]`` (m).
+For wall points ``p_i`` (N, 3) in the base frame,
+
+    q_i = A⁻¹ · X · p_i = R_aᵀ (R_x p_i + t_x − t_a)      (axis frame)
+    e_i = √(q_iy² + q_iz²) − r                             (N,) m
+
+the geometric point-to-surface distance (not the algebraic ρ² − r², whose
+minimiser biases the radius), each whitened by its own ``σ_i``.  With
+``ρ_i = √(q_iy² + q_iz²)``, ``g_i = (0, q_iy, q_iz)/ρ_i`` (axis frame) and
+``h_i = R_xᵀ R_a g_i`` (base frame), the Jacobians for right perturbations
+``T·Exp([ω, v])`` are
+
+    ∂e_i/∂ω_x = p_i × h_i,   ∂e_i/∂v_x = h_i,
+    ∂e_i/∂φ_a = g_i × q_i,   ∂e_i/∂u_a = −g_i,   ∂e_i/∂r = −1.
+
+One vectorised ``CustomFactor`` per keyframe; an optional per-point robust
+kernel (:func:`pipeslam.factors._common.robust_residual`).  The axis frame's
+roll about x and its origin's position along x are not seen by this factor:
+fix them with :func:`make_axis_gauge_factor` (or continuity factors).
+
+The built-in formulation (:func:`make_axis_fit_factors`) uses a keyframe's
+local axis fit instead of its points: ``BetweenFactorPose3(X(k), A(j),
+T_base_axis)`` with :data:`FREE_SIGMA` on rx and tx of the axis frame and the
+fitted radius as a prior on ``R(j)``.  Pose3's Logmap mixes rotation into the
+translation error (``V(ω)⁻¹ t``), so the free roll and axial position of the
+measured ``T_base_axis`` are taken from the current estimate
+(:func:`axis_measurement`) and the factors are rebuilt (refreshed) by calling
+:func:`make_axis_fit_factors` again with the current values.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import partial
+
+import gtsam
+import numpy as np
+from numpy.typing import ArrayLike
+
+from pipeslam.errors import InputError
+
+from ._common import FREE_SIGMA, Kernel, check_sigmas, pose_rt, robust_residual
+
+__all__ = [
+    "AxisFit",
+    "axis_measurement",
+    "cylinder_error",
+    "make_axis_fit_factors",
+    "make_axis_gauge_factor",
+    "make_cylinder_factor",
+]
+
+_RHO_MIN = 1e-9
+
+
+def cylinder_error(
+    points_base: np.ndarray,
+    sigmas: np.ndarray,
+    kernel: Kernel,
+    kernel_width: float,
+    this: gtsam.CustomFactor,
+    values: gtsam.Values,
+    jacobians: list[np.ndarray] | None,
+) -> np.ndarray:
+    """Point-to-cylinder distances (N,) m of ``points_base``; fills Jacobians (N,6), (N,6), (N,1)."""
+    key_x, key_a, key_r = this.keys()
+    R_x, t_x = pose_rt(values, key_x)
+    R_a, t_a = pose_rt(values, key_a)
+    radius = float(values.atVector(key_r)[0])
+    R_ax = R_a.T @ R_x
+    q = points_base @ R_ax.T + R_a.T @ (t_x - t_a)
+    rho = np.hypot(q[:, 1], q[:, 2])
+    psi, dpsi = robust_residual((rho - radius) / sigmas, kernel, kernel_width)
+    if jacobians is not None:
+        g = np.zeros_like(q)
+        inv_rho = 1.0 / np.maximum(rho, _RHO_MIN)
+        g[:, 1] = q[:, 1] * inv_rho
+        g[:, 2] = q[:, 2] * inv_rho
+        h = g @ R_ax
+        scale = dpsi[:, None]
+        jacobians[0] = scale * np.hstack([np.cross(points_base, h), h])
+        jacobians[1] = scale * np.hstack([np.cross(g, q), -g])
+        jacobians[2] = -scale
+    return sigmas * psi
+
+
+def make_cylinder_factor(
+    key_x: int,
+    key_a: int,
+    key_r: int,
+    points_base: ArrayLike,
+    sigmas_m: ArrayLike,
+    *,
+    kernel: Kernel = "none",
+    kernel_width: float = 3.0,
+) -> gtsam.CustomFactor:
+    """One vectorised cylinder factor for the wall points one keyframe saw.
+
+    Parameters
+    ----------
+    key_x, key_a, key_r : int
+        Keys of ``X(k)`` (``T_map_base``), ``A(j)`` (``T_map_axis``), ``R(j)``.
+    points_base : array-like, shape (N, 3)
+        Wall points in the base frame (m).
+    sigmas_m : float or array-like, shape (N,)
+        Each point's sigma of its distance to the wall (m).
+    kernel, kernel_width
+        Per-point robust kernel (``"none"``, ``"huber"``, ``"cauchy"``) and its
+        threshold in sigmas.
+    """
+    p = np.ascontiguousarray(points_base, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] == 0 or not np.all(np.isfinite(p)):
+        raise InputError(f"cylinder points_base must be finite (N, 3), got shape {p.shape}")
+    sig = check_sigmas(sigmas_m, "cylinder sigmas_m", p.shape[0])
+    noise = gtsam.noiseModel.Diagonal.Sigmas(sig)
+    func = partial(cylinder_error, p, sig, kernel, kernel_width)
+    return gtsam.CustomFactor(noise, [key_x, key_a, key_r], func)
+
+
+@dataclass(frozen=True, slots=True)
+class AxisFit:
+    """A keyframe's local cylinder fit, in its base frame.
+
+    ``direction_base`` (3,) the axis direction, ``point_base`` (3,) a point on
+    the axis (m), ``radius_m``; sigmas of the direction (rad, isotropic about
+    the axis), of the axis offset perpendicular to it (m) and of the radius (m).
+    """
+
+    direction_base: np.ndarray
+    point_base: np.ndarray
+    radius_m: float
+    sigma_direction_rad: float
+    sigma_offset_m: float
+    sigma_radius_m: float
+
+
+def axis_measurement(
+    direction_base: ArrayLike, point_base: ArrayLike, T_base_axis_current: gtsam.Pose3
+) -> gtsam.Pose3:
+    """Measured ``T_base_axis`` with its free roll and axial position from the estimate.
+
+    The rotation is the smallest rotation taking the current axis x to
+    ``direction_base`` (sign chosen along the current x) applied to the
+    current rotation; the origin is the point of the measured axis nearest the
+    current origin.  The error ``Log(meas⁻¹ · current)`` then has exactly zero
+    rx and tx components.
+    """
+    d = np.asarray(direction_base, dtype=float)
+    d = d / np.linalg.norm(d)
+    R_cur = T_base_axis_current.rotation().matrix()
+    x_cur = R_cur[:, 0]
+    if d @ x_cur < 0.0:
+        d = -d
+    axis = np.cross(x_cur, d)
+    angle = np.arctan2(np.linalg.norm(axis), float(x_cur @ d))
+    norm = np.linalg.norm(axis)
+    rotvec = axis / norm * angle if norm > 1e-15 else np.zeros(3)
+    R_meas = gtsam.Rot3.Expmap(rotvec).matrix() @ R_cur
+    o = np.asarray(point_base, dtype=float)
+    o_cur = T_base_axis_current.translation()
+    origin = o + d * float(d @ (o_cur - o))
+    return gtsam.Pose3(gtsam.Rot3(R_meas), origin)
+
+
+def make_axis_fit_factors(
+    key_x: int, key_a: int, key_r: int, fit: AxisFit, values: gtsam.Values
+) -> list[gtsam.NonlinearFactor]:
+    """Built-in formulation of a keyframe's cylinder constraint from its local axis fit.
+
+    Returns ``[BetweenFactorPose3(X, A, T_base_axis), PriorFactorVector(R, [r])]``
+    with sigmas ``[FREE, σ_dir, σ_dir, FREE, σ_off, σ_off]`` (axis frame) and
+    ``σ_r``; the free components are filled from ``values`` (call again with
+    the current values to refresh them).
+    """
+    s = check_sigmas(
+        [fit.sigma_direction_rad, fit.sigma_offset_m, fit.sigma_radius_m], "axis fit sigmas", 3
+    )
+    T_base_axis = values.atPose3(key_x).between(values.atPose3(key_a))
+    measured = axis_measurement(fit.direction_base, fit.point_base, T_base_axis)
+    sigmas = np.array([FREE_SIGMA, s[0], s[0], FREE_SIGMA, s[1], s[1]])
+    between = gtsam.BetweenFactorPose3(
+        key_x, key_a, measured, gtsam.noiseModel.Diagonal.Sigmas(sigmas)
+    )
+    prior = gtsam.PriorFactorVector(
+        key_r, np.array([fit.radius_m]), gtsam.noiseModel.Isotropic.Sigma(1, s[2])
+    )
+    return [between, prior]
+
+
+def make_axis_gauge_factor(
+    key_a: int,
+    T_map_axis: gtsam.Pose3,
+    sigma_roll_rad: float = 1.0,
+    sigma_axial_m: float = 1.0,
+) -> gtsam.PriorFactorPose3:
+    """Prior on an axis frame's unobserved roll (rx) and axial origin (tx) only.
+
+    The other four components get :data:`FREE_SIGMA`, so the prior fixes the
+    gauge without pulling the fitted axis line.
+    """
+    s = check_sigmas([sigma_roll_rad, sigma_axial_m], "axis gauge sigmas", 2)
+    sigmas = np.array([s[0], FREE_SIGMA, FREE_SIGMA, s[1], FREE_SIGMA, FREE_SIGMA])
+    return gtsam.PriorFactorPose3(key_a, T_map_axis, gtsam.noiseModel.Diagonal.Sigmas(sigmas))

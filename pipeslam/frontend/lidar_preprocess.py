@@ -1,0 +1,134 @@
+"""Per-scan LiDAR preprocessing, each step as the LiDAR reconstruction paper did it.
+
+1. Livox tags: keep points whose spatial-confidence bits (tag & 0b11) are in
+   ``lidar.keep_tags`` (0 = normal; 1..3 = high/moderate/low-confidence noise).
+2. Range gate: keep ``lidar.min_range_m <= |p| <= lidar.max_range_m``.
+3. Statistical outlier removal: for each point the mean distance ``d̄_i`` to
+   its ``k`` nearest neighbours; drop points with
+   ``d̄_i > mean(d̄) + std_ratio · std(d̄)`` (3σ by default).  A vectorised
+   ``cKDTree`` query gives the same statistic as open3d's
+   ``remove_statistical_outlier`` (open3d counts the point itself among its
+   neighbours; here the point is excluded).
+4. Voxel downsampling (:func:`voxel_downsample`) is applied to the keyframe
+   after deskew and aggregation, where it no longer mixes per-point times.
+
+Points stay in the LiDAR frame; per-point times and attributes follow them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from pipeslam.config import PipeslamConfig
+from pipeslam.errors import InputError
+from pipeslam.types import LidarScan
+
+__all__ = [
+    "CleanScan",
+    "preprocess_scan",
+    "range_mask",
+    "statistical_outlier_mask",
+    "tag_mask",
+    "voxel_downsample",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class CleanScan:
+    """A scan after preprocessing: ``points_lidar`` (N, 3), ``t_ns`` (N,) absolute point times.
+
+    ``dropped`` counts the points each step removed (``tag``, ``range``, ``outlier``).
+    """
+
+    t_ns: int
+    points_lidar: FloatArray
+    point_t_ns: NDArray[np.int64]
+    dropped: dict[str, int]
+
+
+def tag_mask(tag: NDArray | None, keep_tags: tuple[int, ...], n: int) -> NDArray[np.bool_]:
+    """True where the Livox spatial-confidence bits (``tag & 3``) are in ``keep_tags`` (all True without tags)."""
+    if tag is None:
+        return np.ones(n, dtype=bool)
+    return np.isin(np.asarray(tag, dtype=np.uint8) & 0b11, np.asarray(keep_tags, dtype=np.uint8))
+
+
+def range_mask(
+    points_lidar: FloatArray, min_range_m: float, max_range_m: float
+) -> NDArray[np.bool_]:
+    """True where ``min_range_m <= |p| <= max_range_m`` for points (N, 3) in the sensor frame."""
+    r = np.linalg.norm(points_lidar, axis=1)
+    return (r >= min_range_m) & (r <= max_range_m)
+
+
+def statistical_outlier_mask(
+    points: FloatArray, neighbors: int, std_ratio: float
+) -> NDArray[np.bool_]:
+    """True for inliers: mean k-NN distance within ``mean + std_ratio · std`` of all points'."""
+    n = len(points)
+    if n <= neighbors:
+        return np.ones(n, dtype=bool)
+    dist, _ = cKDTree(points).query(points, k=neighbors + 1)
+    mean_d = dist[:, 1:].mean(axis=1)
+    return mean_d <= mean_d.mean() + std_ratio * mean_d.std()
+
+
+def voxel_downsample(points: NDArray, voxel_m: float) -> FloatArray:
+    """One point per occupied voxel of edge ``voxel_m``: the centroid of its points, shape (M, 3)."""
+    return voxel_downsample_indexed(points, voxel_m)[0]
+
+
+def voxel_downsample_indexed(
+    points: NDArray, voxel_m: float
+) -> tuple[FloatArray, NDArray[np.int64]]:
+    """Voxel centroids (M, 3) and, for each input point, the index of its voxel (N,)."""
+    points = np.asarray(points, dtype=float)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise InputError(f"points: expected shape (N, 3), got {points.shape}")
+    if voxel_m <= 0 or len(points) == 0:
+        return points, np.arange(len(points))
+    keys = np.floor(points / voxel_m).astype(np.int64)
+    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.ravel()
+    sums = np.zeros((len(counts), 3))
+    np.add.at(sums, inverse, points)
+    return sums / counts[:, None], inverse
+
+
+def preprocess_scan(scan: LidarScan, config: PipeslamConfig) -> CleanScan:
+    """Apply tag filter, range gate and statistical outlier removal to one scan (LiDAR frame)."""
+    points = np.asarray(scan.points, dtype=float)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise InputError(
+            f"LidarScan at t_ns={scan.t_ns}: points must have shape (N, 3), got {points.shape}"
+        )
+    offsets = np.asarray(scan.point_offset_ns, dtype=np.int64)
+    if offsets.shape != (len(points),):
+        raise InputError(
+            f"LidarScan at t_ns={scan.t_ns}: point_offset_ns has shape {offsets.shape}, expected ({len(points)},)"
+        )
+    lc, fc = config.lidar, config.frontend.lidar
+    keep = tag_mask(scan.tag, lc.keep_tags, len(points))
+    dropped = {"tag": int((~keep).sum())}
+    in_range = range_mask(points, lc.min_range_m, lc.max_range_m)
+    dropped["range"] = int((keep & ~in_range).sum())
+    keep &= in_range
+    idx = np.flatnonzero(keep)
+    if fc.sor_enabled:
+        inl = statistical_outlier_mask(points[idx], fc.sor_neighbors, fc.sor_std_ratio)
+        dropped["outlier"] = int((~inl).sum())
+        idx = idx[inl]
+    else:
+        dropped["outlier"] = 0
+    return CleanScan(
+        t_ns=scan.t_ns,
+        points_lidar=points[idx],
+        point_t_ns=scan.t_ns + offsets[idx],
+        dropped=dropped,
+    )

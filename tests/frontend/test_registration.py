@@ -1,0 +1,171 @@
+"""Point-to-plane registration: a real LiDAR pair, and the information a pipe gives."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import open3d as o3d
+import pytest
+from test_lidar_synth import T_BASE_LIDAR, bend_pipe, pose_fn, simulate_scans, straight_pipe
+
+from pipeslam.errors import EstimationError, InputError
+from pipeslam.frontend.lidar_preprocess import range_mask, voxel_downsample
+from pipeslam.frontend.registration import LocalMap, register, register_coarse_to_fine
+from pipeslam.geometry import invert, make_transform, matrix_from_rpy, so3_log, transform_points
+
+SMALL_GICP = Path("/work/shared/data/real/small_gicp")
+
+
+def _angle_deg(R):
+    return float(np.degrees(np.linalg.norm(so3_log(R))))
+
+
+@pytest.mark.skipif(not SMALL_GICP.exists(), reason="real data folder not mounted")
+def test_real_velodyne_pair_from_identity():
+    src = np.asarray(o3d.io.read_point_cloud(str(SMALL_GICP / "source.ply")).points)
+    tgt = np.asarray(o3d.io.read_point_cloud(str(SMALL_GICP / "target.ply")).points)
+    T_true = np.loadtxt(SMALL_GICP / "T_target_source.txt")
+    reg = register_coarse_to_fine(src, tgt, np.eye(4), voxels_m=(0.5, 0.25, 0.1))
+    err = invert(T_true) @ reg.T_target_source
+    assert np.linalg.norm(err[:3, 3]) < 0.03
+    assert _angle_deg(err[:3, :3]) < 0.3
+    assert reg.converged
+    assert reg.fitness > 0.5
+    # the information is symmetric positive definite and its eigen-decomposition reconstructs it
+    np.testing.assert_allclose(reg.information, reg.information.T, rtol=1e-10)
+    assert reg.eigenvalues[0] > 0
+    recon = reg.eigenvectors @ np.diag(reg.eigenvalues) @ reg.eigenvectors.T
+    np.testing.assert_allclose(recon, reg.information, rtol=1e-8, atol=1e-6 * reg.eigenvalues[-1])
+
+
+def _pipe_cloud(world, x0, seed, n_frames=4):
+    """Points (base frame) of a static sensor at axial position x0; pattern phase set by the seed."""
+    poses = pose_fn(speed=0.0, x0=x0)
+    scans = simulate_scans(world, poses, n_frames, seed=seed, t0_ns=seed * 10**9)
+    pts_l = np.vstack([s.points for s in scans])
+    pts_l = pts_l[range_mask(pts_l, 0.3, 8.0)]
+    return voxel_downsample(transform_points(T_BASE_LIDAR, pts_l), 0.01)
+
+
+def _pair(world):
+    src, tgt = _pipe_cloud(world, 0.0, seed=1), _pipe_cloud(world, 0.05, seed=2)
+    T_true = invert(pose_fn(x0=0.05)(np.array([0]))[0]) @ pose_fn(x0=0.0)(np.array([0]))[0]
+    T_init = T_true @ make_transform(
+        matrix_from_rpy([0.002, -0.001, 0.003]), [0.004, -0.002, 0.001]
+    )
+    reg = register(
+        src,
+        tgt,
+        T_init,
+        max_correspondence_m=0.05,
+        robust_kernel_m=0.03,
+        max_iterations=30,
+        normal_radius_m=0.04,
+    )
+    return reg, T_true
+
+
+def _axial_marginal_information(reg):
+    """1 / Var(tx): information on translation along the pipe axis (base x) after marginalising."""
+    return 1.0 / np.linalg.inv(reg.information)[3, 3]
+
+
+def test_straight_pipe_weak_directions_are_axial_translation_and_roll():
+    reg, _ = _pair(straight_pipe(radius=0.3))
+    weak = reg.eigenvectors[:, :2]  # the two weakest eigen-directions
+    axial_t = np.array([0, 0, 0, 1.0, 0, 0])
+    axial_r = np.array([1.0, 0, 0, 0, 0, 0])
+    # both axial directions lie (almost) in the span of the two weakest eigenvectors
+    assert np.linalg.norm(weak.T @ axial_t) > 0.98
+    assert np.linalg.norm(weak.T @ axial_r) > 0.98
+    assert reg.eigenvalues[-1] / reg.eigenvalues[1] > 100
+    assert reg.eigenvalues[-1] / reg.eigenvalues[0] > 100
+
+
+def test_joint_gap_and_bend_add_axial_information():
+    straight, _ = _pair(straight_pipe(radius=0.3))
+    joint, T_joint = _pair(
+        straight_pipe(radius=0.3, joints=(1.0, 2.0), gap_depth=0.03, gap_width=0.05)
+    )
+    bend, T_bend = _pair(bend_pipe(radius=0.3, straight_m=1.5))
+    base = _axial_marginal_information(straight)
+    assert _axial_marginal_information(joint) > 1.5 * base
+    assert _axial_marginal_information(bend) > 3.0 * base
+    # and with that information the axial offset is actually recovered
+    for reg, T_true in ((joint, T_joint), (bend, T_bend)):
+        err = invert(T_true) @ reg.T_target_source
+        assert abs(err[0, 3]) < 0.003
+
+
+def test_three_planes_recover_a_known_pose_and_noise():
+    rng = np.random.default_rng(4)
+    # three orthogonal planes: fully constrained, closed-form answer
+    u, v = rng.uniform(-1, 1, (2, 3000))
+    pts = np.vstack(
+        [
+            np.column_stack([u, v, np.zeros_like(u)]),
+            np.column_stack([u, np.zeros_like(u), v]),
+            np.column_stack([np.zeros_like(u), u, v]),
+        ]
+    )
+    T = make_transform(matrix_from_rpy([0.01, -0.02, 0.015]), [0.02, -0.01, 0.03])
+    src = transform_points(invert(T), pts + rng.normal(0, 0.001, pts.shape))
+    tgt = pts + rng.normal(0, 0.001, pts.shape)
+    reg = register(
+        src,
+        tgt,
+        np.eye(4),
+        max_correspondence_m=0.1,
+        robust_kernel_m=0.05,
+        max_iterations=50,
+        normal_radius_m=0.05,
+    )
+    err = invert(T) @ reg.T_target_source
+    assert np.linalg.norm(err[:3, 3]) < 5e-4
+    assert _angle_deg(err[:3, :3]) < 0.02
+    # residual scale recovers the simulated noise (point-to-plane, both clouds noisy: ~sqrt(2)·1 mm)
+    assert 0.0008 < reg.residual_sigma_m < 0.002
+    assert reg.eigenvalues[-1] / reg.eigenvalues[0] < 100  # well conditioned
+
+
+def test_register_rejects_bad_shapes_and_empty_overlap():
+    pts = np.random.default_rng(0).uniform(-1, 1, (100, 3))
+    with pytest.raises(InputError, match=r"points_source: expected shape \(N, 3\)"):
+        register(
+            pts[:, :2],
+            pts,
+            np.eye(4),
+            max_correspondence_m=0.1,
+            robust_kernel_m=0.05,
+            max_iterations=5,
+        )
+    with pytest.raises(InputError, match=r"T_target_source_init: expected shape \(4, 4\)"):
+        register(
+            pts, pts, np.eye(3), max_correspondence_m=0.1, robust_kernel_m=0.05, max_iterations=5
+        )
+    with pytest.raises(EstimationError, match="correspondences within"):
+        register(
+            pts + 100.0,
+            pts,
+            np.eye(4),
+            max_correspondence_m=0.1,
+            robust_kernel_m=0.05,
+            max_iterations=5,
+        )
+
+
+def test_local_map_keeps_points_in_the_newest_frame():
+    rng = np.random.default_rng(1)
+    cloud_world = rng.uniform(-1, 1, (500, 3))
+    T_w = [make_transform(matrix_from_rpy([0, 0, 0.1 * k]), [0.2 * k, 0, 0]) for k in range(4)]
+    local = LocalMap(voxel_m=1e-6, max_keyframes=2)
+    for k, T in enumerate(T_w):
+        pts_k = transform_points(invert(T), cloud_world[k * 100 : (k + 1) * 100])
+        local.add_keyframe(pts_k, None if k == 0 else invert(T_w[k - 1]) @ T)
+    assert len(local) == 2
+    expected = transform_points(invert(T_w[3]), cloud_world[200:400])
+    got = local.points[np.lexsort(local.points.T)]
+    np.testing.assert_allclose(got, expected[np.lexsort(expected.T)], atol=1e-9)
+    with pytest.raises(InputError, match="T_prev_new is required"):
+        local.add_keyframe(expected)

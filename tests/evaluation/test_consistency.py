@@ -1,0 +1,87 @@
+"""NEES: SE(3) log against GTSAM, errors drawn from the reported covariances give χ²₆ statistics."""
+
+from __future__ import annotations
+
+import gtsam
+import numpy as np
+import pytest
+from eval_fixtures import make_truth, subsample
+
+from pipeslam.errors import InputError
+from pipeslam.evaluation import nees, nees_values, se3_log
+from pipeslam.types import Trajectory
+
+N_POSES = 2000
+# mean of N χ²₆ draws has standard deviation sqrt(2·6 / N); allow 4 of them
+MEAN_TOL = 4.0 * np.sqrt(12.0 / N_POSES)
+
+
+def random_covariances(rng: np.random.Generator, n: int) -> np.ndarray:
+    """SPD (n, 6, 6): rotation σ ≈ 5 mrad, translation σ ≈ 1 cm, with correlations."""
+    scale = np.array([5e-3, 5e-3, 5e-3, 1e-2, 1e-2, 1e-2])
+    A = rng.normal(size=(n, 6, 6)) * 0.1 + np.eye(6)
+    return np.einsum("i,nij,nkj,k->nik", scale, A, A, scale)
+
+
+def perturbed(truth: Trajectory, cov: np.ndarray, rng: np.random.Generator) -> Trajectory:
+    """Estimates ``T_est = T_true · Exp(−e)`` with ``e ~ N(0, cov)`` so that ``Log(T_est⁻¹ T_true) = e``."""
+    e = np.einsum("nij,nj->ni", np.linalg.cholesky(cov), rng.normal(size=(len(truth), 6)))
+    T_est = np.array([T @ gtsam.Pose3.Expmap(-ei).matrix() for T, ei in zip(truth.T_map_base, e, strict=True)])
+    return Trajectory(t_ns=truth.t_ns.copy(), T_map_base=T_est, covariance=cov)
+
+
+def test_se3_log_matches_gtsam_logmap() -> None:
+    rng = np.random.default_rng(11)
+    xi = np.vstack([rng.normal(size=(50, 6)) * [1.0, 1.0, 1.0, 2.0, 2.0, 2.0], rng.normal(size=(5, 6)) * 1e-6])
+    T = np.array([gtsam.Pose3.Expmap(x).matrix() for x in xi])
+    expected = np.array([gtsam.Pose3.Logmap(gtsam.Pose3(t)) for t in T])
+    np.testing.assert_allclose(se3_log(T), expected, atol=1e-9)
+
+
+def test_errors_drawn_from_the_covariances_give_mean_nees_six() -> None:
+    rng = np.random.default_rng(5)
+    truth = make_truth(duration_s=N_POSES / 100.0 - 0.01)
+    cov = random_covariances(rng, len(truth))
+    est = perturbed(truth, cov, rng)
+    res = nees(est, truth)
+    assert res["poses"] == N_POSES
+    assert res["unaligned"]["mean_nees"] == pytest.approx(6.0, abs=MEAN_TOL)
+    assert res["unaligned"]["ratio_to_dof"] == pytest.approx(1.0, abs=MEAN_TOL / 6)
+    assert res["unaligned"]["fraction_within_95"] == pytest.approx(0.95, abs=4 * np.sqrt(0.95 * 0.05 / N_POSES))
+    assert res["chi2_95"] == pytest.approx(12.5916, abs=1e-3)
+    # aligning removes a little of the error, never adds to it much
+    assert res["aligned"]["mean_nees"] == pytest.approx(6.0, abs=2 * MEAN_TOL)
+
+
+def test_covariance_four_times_too_small_gives_mean_nees_24() -> None:
+    rng = np.random.default_rng(6)
+    truth = make_truth(duration_s=N_POSES / 100.0 - 0.01)
+    cov = random_covariances(rng, len(truth))
+    est = perturbed(truth, cov, rng)
+    overconfident = Trajectory(t_ns=est.t_ns, T_map_base=est.T_map_base, covariance=cov / 4.0)
+    res = nees(overconfident, truth)
+    assert res["unaligned"]["mean_nees"] == pytest.approx(24.0, abs=4 * MEAN_TOL)
+    assert res["unaligned"]["fraction_within_95"] < 0.5
+
+
+def test_nees_uses_only_associated_poses() -> None:
+    rng = np.random.default_rng(7)
+    truth = make_truth(duration_s=4.0)
+    est = subsample(truth, 10)
+    cov = random_covariances(rng, len(est))
+    est = perturbed(est, cov, rng)
+    values = nees_values(est.T_map_base, truth.T_map_base[::10], cov)
+    res = nees(est, truth)
+    assert res["poses"] == len(est)
+    assert res["unaligned"]["mean_nees"] == pytest.approx(float(np.mean(values)), rel=1e-12)
+
+
+def test_missing_or_broken_covariance_raises() -> None:
+    truth = make_truth(duration_s=1.0)
+    with pytest.raises(InputError, match="has no covariances"):
+        nees(truth, truth)
+    cov = np.tile(np.eye(6), (len(truth), 1, 1))
+    cov[3, 2, 2] = -1.0
+    broken = Trajectory(t_ns=truth.t_ns, T_map_base=truth.T_map_base, covariance=cov)
+    with pytest.raises(InputError, match="covariance of pose 3 is not positive definite"):
+        nees(broken, truth)

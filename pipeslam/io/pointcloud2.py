@@ -154,7 +154,7 @@ def decode_pointcloud2(msg: Any, topic: str = "") -> tuple[LidarScan, str]:
         point_offset_ns=offsets,
         reflectivity=pick("intensity", "reflectivity", cast=np.float32),
         tag=pick("tag", cast=np.uint8),
-        line=pick("line", "ring", cast=np.uint8),
+        line=pick("line", "ring", "laser_id", cast=np.uint8),
         dropped_nan=int(keep.size - keep.sum()),
     )
     return scan, note

@@ -1,0 +1,172 @@
+"""Raw sources under a mission: a ROS bag through rosbags' AnyReader, or a CSV log folder.
+
+Each source lists its topics ``(topic, msgtype, count)``, and yields decoded
+:class:`~pipeslam.types.Message` values of chosen topics in time order, one at
+a time.  Third-party failures (a truncated bag, a message that does not
+deserialise) become :class:`~pipeslam.errors.InputError` naming the path or topic.
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections.abc import Callable, Collection, Iterator
+from pathlib import Path
+from typing import Any, ClassVar, Literal
+
+from rosbags.highlevel import AnyReader
+
+from pipeslam.config import PipeslamConfig
+from pipeslam.errors import InputError
+from pipeslam.io import logs
+from pipeslam.io.livox import decode_livox
+from pipeslam.io.pointcloud2 import decode_pointcloud2
+from pipeslam.io.records import (
+    JointStateDistance,
+    OdometryDistance,
+    image_ref_from_msg,
+    imu_from_msg,
+    ring_from_msg,
+)
+from pipeslam.io.rosmsgs import LIVOX_MSGTYPES, role_of, typestore_for
+from pipeslam.types import Message, Record, Role
+
+__all__ = ["BagSource", "LogSource", "TopicEntry"]
+
+TopicEntry = tuple[str, str, int]
+
+
+class BagSource:
+    """A ROS 1 bag, or a ROS 2 bag folder / single ``.db3`` / ``.mcap`` file."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        try:
+            self._reader = AnyReader([path], default_typestore=typestore_for(2))
+            self._reader.open()
+        except FileNotFoundError as err:
+            raise InputError(f"{path}: no such file or folder") from err
+        except Exception as err:  # rosbags raises its own error types and struct/OS errors
+            raise InputError(f"{path}: not a readable ROS bag ({err})") from err
+
+    def close(self) -> None:
+        self._reader.close()
+
+    def topics(self) -> list[TopicEntry]:
+        out = []
+        for topic, info in sorted(self._reader.topics.items()):
+            out.append((topic, info.msgtype or "(mixed types)", int(info.msgcount)))
+        return out
+
+    def _decoder(
+        self, topic: str, msgtype: str, config: PipeslamConfig
+    ) -> Callable[[bytes], Record]:
+        reader = self._reader
+        version: Literal[1, 2] = 2 if reader.is2 else 1
+
+        def deser(raw: bytes) -> Any:
+            return reader.deserialize(raw, msgtype)
+
+        if msgtype in LIVOX_MSGTYPES:
+            return lambda raw: decode_livox(raw, version, topic)
+        if msgtype == "sensor_msgs/msg/PointCloud2":
+            return lambda raw: decode_pointcloud2(deser(raw), topic)[0]
+        if msgtype == "sensor_msgs/msg/LaserScan":
+            return lambda raw: ring_from_msg(deser(raw), config.ring.invalid_value)
+        if msgtype == "sensor_msgs/msg/Imu":
+            return lambda raw: imu_from_msg(deser(raw))
+        if msgtype == "nav_msgs/msg/Odometry":
+            odom = OdometryDistance()
+            return lambda raw: odom(deser(raw))
+        if msgtype == "sensor_msgs/msg/JointState":
+            assert config.encoder.wheel_radius_m is not None  # checked when the stream was chosen
+            joints = JointStateDistance(config.encoder.wheel_radius_m)
+            return lambda raw: joints(deser(raw))
+        counter = iter(range(2**62))
+        return lambda raw: image_ref_from_msg(deser(raw), topic, next(counter))
+
+    def raw_pass(self) -> Iterator[tuple[str, int, bytes]]:
+        """(topic, bag time ns, raw bytes) of every message, undecoded."""
+        try:
+            for conn, t, raw in self._reader.messages():
+                yield conn.topic, t, raw
+        except Exception as err:
+            raise InputError(f"{self.path}: bag is damaged or truncated ({err})") from err
+
+    def decode_one(self, topic: str, msgtype: str, raw: bytes, config: PipeslamConfig) -> Any:
+        """The deserialised message (PointCloud2 → (scan, time note)) of one raw message."""
+        if msgtype == "sensor_msgs/msg/PointCloud2":
+            return decode_pointcloud2(self._reader.deserialize(raw, msgtype), topic)
+        if msgtype in LIVOX_MSGTYPES:
+            return decode_livox(raw, 2 if self._reader.is2 else 1, topic)
+        return self._reader.deserialize(raw, msgtype)
+
+    def messages(self, topics: Collection[str], config: PipeslamConfig) -> Iterator[Message]:
+        conns = [c for c in self._reader.connections if c.topic in topics]
+        decoders = {}
+        for conn in conns:
+            if conn.topic not in decoders:
+                decoders[conn.topic] = self._decoder(conn.topic, conn.msgtype, config)
+        roles = {c.topic: role_of(c.msgtype) for c in conns}
+        stream = self._reader.messages(connections=conns)
+        while True:
+            try:
+                conn, _, raw = next(stream)
+            except StopIteration:
+                return
+            except Exception as err:
+                raise InputError(f"{self.path}: bag is damaged or truncated ({err})") from err
+            try:
+                record = decoders[conn.topic](raw)
+            except InputError:
+                raise
+            except Exception as err:
+                raise InputError(
+                    f"{conn.topic}: message does not deserialise as {conn.msgtype} ({err})"
+                ) from err
+            yield Message(roles[conn.topic], conn.topic, record)
+
+
+class LogSource:
+    """A folder of ``ring.csv``, ``encoder.csv``, ``imu.csv`` (topics are the file names)."""
+
+    MSGTYPE = "csv"
+    ROLES: ClassVar[dict[str, Role]] = {
+        "ring.csv": Role.RING,
+        "encoder.csv": Role.ENCODER,
+        "imu.csv": Role.IMU,
+    }
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+
+    def close(self) -> None:
+        """Nothing stays open between iterations."""
+
+    def _records(self, name: str, config: PipeslamConfig) -> Iterator[Record]:
+        file = self.path / name
+        if name == "ring.csv":
+            return logs.read_ring_csv(file, config.ring.invalid_value)
+        if name == "encoder.csv":
+            return logs.read_encoder_csv(file, config.encoder.ticks_per_m)
+        return logs.read_imu_csv(file)
+
+    def topics(self) -> list[TopicEntry]:
+        default = PipeslamConfig()
+        return [
+            (
+                name,
+                f"{self.MSGTYPE}:{name.removesuffix('.csv')}",
+                sum(1 for _ in self._records(name, default)),
+            )
+            for name in logs.LOG_FILES
+            if (self.path / name).is_file()
+        ]
+
+    def messages(self, topics: Collection[str], config: PipeslamConfig) -> Iterator[Message]:
+        roles = self.ROLES
+        streams = [
+            (Message(roles[name], name, rec) for rec in self._records(name, config))
+            for name in logs.LOG_FILES
+            if name in topics
+        ]
+        yield from heapq.merge(*streams, key=lambda m: m.t_ns)

@@ -1,0 +1,119 @@
+"""What ``pipeslam info`` says about each stream: count, time span, role and notes.
+
+One pass over the recording without decoding (bag receive times; for a log
+folder the row times), then the first message of each used stream is decoded
+to say how it will be read (per-point time field, orientation present…).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pipeslam.config import PipeslamConfig
+from pipeslam.io.records import imu_from_msg
+from pipeslam.io.rosmsgs import LIVOX_MSGTYPES, role_of
+from pipeslam.io.sources import BagSource, LogSource, TopicEntry
+from pipeslam.types import ImuSample, LidarScan, Role, StreamInfo
+
+__all__ = ["describe_streams"]
+
+
+def _bag_spans(source: BagSource) -> tuple[dict[str, list[int]], dict[str, bytes]]:
+    spans: dict[str, list[int]] = {}
+    first: dict[str, bytes] = {}
+    for topic, t, raw in source.raw_pass():
+        span = spans.get(topic)
+        if span is None:
+            spans[topic] = [t, t]
+            first[topic] = raw
+        else:
+            span[0], span[1] = min(span[0], t), max(span[1], t)
+    return spans, first
+
+
+def _lidar_notes(decoded: Any, msgtype: str) -> list[str]:
+    scan: LidarScan
+    if msgtype in LIVOX_MSGTYPES:
+        scan, time_note = decoded, "per-point time from timebase + offset_time (Livox)"
+    else:
+        scan, time_note = decoded
+    notes = [time_note, f"first frame: {len(scan)} points, {scan.dropped_nan} non-finite dropped"]
+    if scan.tag is not None:
+        notes.append("Livox tag present")
+    return notes
+
+
+def _imu_notes(sample: ImuSample) -> list[str]:
+    notes = ["orientation present" if sample.orientation_xyzw is not None else "no orientation"]
+    if sample.angular_velocity is None:
+        notes.append("no angular velocity")
+    return notes
+
+
+def _bag_notes(
+    source: BagSource, topic: str, msgtype: str, raw: bytes, config: PipeslamConfig
+) -> list[str]:
+    role = role_of(msgtype)
+    decoded = source.decode_one(topic, msgtype, raw, config)
+    if role is Role.LIDAR:
+        return _lidar_notes(decoded, msgtype)
+    if role is Role.IMU:
+        return _imu_notes(imu_from_msg(decoded))
+    if msgtype == "nav_msgs/msg/Odometry":
+        return ["distance = |Δ pose.position| signed by twist.linear.x"]
+    if msgtype == "sensor_msgs/msg/JointState":
+        return [
+            f"distance = mean joint angle × {config.encoder.wheel_radius_m} m (encoder.wheel_radius_m)"
+        ]
+    if role is Role.RING:
+        return [f"{len(decoded.ranges)} image angles per frame"]
+    if role is Role.CAMERA:
+        return [f"encoding {getattr(decoded, 'encoding', None) or getattr(decoded, 'format', '?')}"]
+    return []
+
+
+def _log_info(
+    source: LogSource, topic: str, msgtype: str, count: int, config: PipeslamConfig
+) -> StreamInfo:
+    start = end = None
+    notes: list[str] = []
+    for message in source.messages({topic}, config):
+        if start is None:
+            start = message.t_ns
+            rec = message.record
+            if isinstance(rec, ImuSample):
+                notes = ["orientation only (roll, pitch, yaw in degrees), no rates"]
+            elif topic == "encoder.csv":
+                notes = [f"distance = ticks / {config.encoder.ticks_per_m} (encoder.ticks_per_m)"]
+            else:
+                notes = [f"{len(rec.radii_px)} image angles per frame"]  # type: ignore[union-attr]
+        end = message.t_ns
+    return StreamInfo(topic, msgtype, count, LogSource.ROLES[topic], start, end, notes)
+
+
+def describe_streams(
+    source: BagSource | LogSource,
+    topics: list[TopicEntry],
+    roles: dict[str, Role],
+    ambiguous: dict[Role, list[str]],
+    config: PipeslamConfig,
+) -> list[StreamInfo]:
+    """A :class:`StreamInfo` per topic, in topic order."""
+    if isinstance(source, LogSource):
+        return [_log_info(source, t, m, n, config) for t, m, n in topics]
+    spans, first = _bag_spans(source)
+    infos = []
+    for topic, msgtype, count in topics:
+        role = roles[topic]
+        start, end = spans.get(topic, [None, None])
+        notes: list[str] = []
+        if role is Role.UNUSED and role_of(msgtype) is not Role.UNUSED:
+            notes.append(f"not used: {role_of(msgtype).value}.topic selects another topic")
+        if role in ambiguous:
+            notes.append(
+                f"one of {len(ambiguous[role])} {role.value} topics: set {role.value}.topic"
+            )
+        if role is not Role.UNUSED and topic in first:
+            notes += _bag_notes(source, topic, msgtype, first[topic], config)
+        infos.append(StreamInfo(topic, msgtype, count, role, start, end, notes))
+    return infos

@@ -9,10 +9,13 @@ preintegrated along the gyro heading.  The error (3,) m, in base i's frame, is
     e = R_iᵀ (t_j − t_i) − t_meas,
 
 each component with its own sigma ``(σ_along, σ_lateral, σ_vertical)`` and a
-robust kernel (Huber by default) so a wheel slip shows as an outlier instead
-of bending the trajectory.  Jacobians for right perturbations
-``T·Exp([ω, v])`` (tangent order ``[rx ry rz tx ty tz]``), with
-``δ = R_iᵀ (t_j − t_i)``:
+robust kernel so a wheel slip shows as an outlier instead of bending the
+trajectory.  The default is Cauchy of width 2σ: it redescends, so a 15 cm slip
+against σ = 5 mm (30σ) keeps weight 1/(1 + 15²) ≈ 0.004, where Huber (convex, the
+safer choice from a poor initial guess) still lets it pull with a bounded force.
+
+Jacobians for right perturbations ``T·Exp([ω, v])`` (tangent order
+``[rx ry rz tx ty tz]``), with ``δ = R_iᵀ (t_j − t_i)``:
 
     ∂e/∂ω_i = [δ]×,  ∂e/∂v_i = −I,  ∂e/∂ω_j = 0,  ∂e/∂v_j = R_iᵀ R_j.
 
@@ -77,8 +80,8 @@ def make_encoder_factor(
     sigmas_m: ArrayLike,
     *,
     t_meas: ArrayLike | None = None,
-    kernel: Kernel = "huber",
-    kernel_width: float = 1.345,
+    kernel: Kernel = "cauchy",
+    kernel_width: float = 2.0,
 ) -> gtsam.CustomFactor:
     """Encoder factor between ``X(i)`` and ``X(j)``.
 
@@ -95,8 +98,8 @@ def make_encoder_factor(
         A preintegrated translation of base j in base i (m), replacing
         ``(distance_m, 0, 0)``.
     kernel, kernel_width
-        Robust kernel (``"huber"``, ``"cauchy"`` or ``"none"``) and its
-        threshold in sigmas.
+        Robust kernel (``"cauchy"``, ``"huber"`` or ``"none"``) and its
+        threshold in sigmas (weight of the whole 3-vector, by its whitened norm).
     """
     noise = with_kernel(diagonal_noise(sigmas_m, "encoder sigmas_m", 3), kernel, kernel_width)
     return gtsam.CustomFactor(
@@ -113,8 +116,8 @@ def make_encoder_between_factor(
     sigma_rot_rad: ArrayLike,
     *,
     t_meas: ArrayLike | None = None,
-    kernel: Kernel = "huber",
-    kernel_width: float = 1.345,
+    kernel: Kernel = "cauchy",
+    kernel_width: float = 2.0,
 ) -> gtsam.BetweenFactorPose3:
     """Built-in encoder + gyro factor: ``BetweenFactorPose3`` with measured ``(ΔR, t_meas)``.
 

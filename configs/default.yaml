@@ -35,6 +35,35 @@ frontend:
     normal_radius_m: 0.05, local_map_keyframes: 5, local_map_voxel_m: 0.01}
   ring: {sigma_rc_px: 0.3, min_valid_points: 20, deviation_sigma: 4.0, deviation_min_m: 0.001,
     history_frames: 5, tilt_prior_sigma_deg: 5.0, fit_max_iterations: 30}
-estimator: {}
-analysis: {profile_step_m: 0.1}
-report: {colormap: cividis}
+estimator:
+  keyframe_distance_m: 0.03
+  keyframe_max_interval_s: 2.0
+  online_lag_m: 1.5
+  encoder_sigma_rel: 0.01
+  encoder_sigma_floor_m: 0.0005
+  nonholonomic_sigma_rel: 0.02
+  gyro_sigma_rad_per_m: 0.003
+  gyro_sigma_floor_rad: 0.0002
+  attitude_sigma_deg: 0.15
+  encoder_kernel: huber
+  icp_information_scale: 0.5
+  axis_window_m: [0.0, 1.5]
+  axis_sigma_scale: 3.0
+  piece_max_angle_deg: 0.5
+  piece_max_length_m: 5.0
+  joint_sigma_deflection_deg: 5.0
+  joint_sigma_offset_m: 0.005
+  map_voxel_m: 0.005
+analysis: {profile_step_m: 0.1, station_step_m: 0.05, centerline_slice_m: 0.1, centerline_smooth_slices: 5,
+  centerline_iterations: 4, wall_harmonics: 2, min_points_per_slice: 30, grid_step_m: 0.02,
+  grid_clock_deg: 5.0, reference_iterations: 2, detect_depth_m: 0.003, noise_factor: 5.0,
+  region_factor: 2.5, min_component_cells: 3, obstacle_fill_ratio: 0.7, deposit_min_length_m: 0.5,
+  deposit_clock_tolerance_deg: 60.0, joint_max_length_m: 0.12, joint_min_width_deg: 180.0,
+  junction_min_width_deg: 20.0, junction_min_length_m: 0.05, junction_min_depth_m: 0.02,
+  bend_min_angle_deg: 5.0, bend_min_curvature_per_m: 0.05, bend_window_m: 0.25}
+report:
+  colormap: cividis
+  deviation_range_m: 0.02
+  extra_cloud_formats: []
+  max_plot_points: 30000
+  max_sections: 12

@@ -170,17 +170,74 @@ class FrontendConfig(_Section):
 
 
 class EstimatorConfig(_Section):
-    """Factor-graph settings (filled in by the estimator)."""
+    """Factor-graph settings: keyframes, noise models of each factor, the online window.
+
+    Odometry noise per keyframe step of length Δd: along-track
+    σ = ``encoder_sigma_rel``·Δd + ``encoder_sigma_floor_m``; lateral and
+    vertical (non-holonomic) σ = ``nonholonomic_sigma_rel``·Δd + floor;
+    rotation σ = ``gyro_sigma_rad_per_m``·Δd + ``gyro_sigma_floor_rad``.
+    """
+
+    keyframe_distance_m: float = Field(0.03, gt=0.0, description="ring keyframe spacing")
+    keyframe_max_interval_s: float = Field(2.0, gt=0.0)
+    online_lag_m: float = Field(1.5, gt=0.0, description="window of --mode online, metres of travel")
+    encoder_sigma_rel: float = Field(0.01, gt=0.0)
+    encoder_sigma_floor_m: float = Field(0.0005, gt=0.0)
+    nonholonomic_sigma_rel: float = Field(0.02, gt=0.0)
+    gyro_sigma_rad_per_m: float = Field(0.003, gt=0.0)
+    gyro_sigma_floor_rad: float = Field(2e-4, gt=0.0)
+    attitude_sigma_deg: float = Field(0.15, gt=0.0)
+    encoder_kernel: Literal["none", "huber", "cauchy"] = "huber"
+    icp_information_scale: float = Field(
+        0.5, gt=0.0, le=1.0, description="share of the ICP information used (the wall is also in the axis factors)"
+    )
+    axis_window_m: tuple[float, float] = Field(
+        (0.0, 1.5), description="LiDAR: axial range ahead of the base whose wall points fit the local axis"
+    )
+    axis_sigma_scale: float = Field(3.0, ge=1.0, description="inflation of the local fit's covariance")
+    piece_max_angle_deg: float = Field(0.5, gt=0.0, description="a new pipe piece when the axis turns more")
+    piece_max_length_m: float = Field(5.0, gt=0.0)
+    joint_sigma_deflection_deg: float = Field(5.0, gt=0.0, description="between consecutive pieces")
+    joint_sigma_offset_m: float = Field(0.005, gt=0.0)
+    map_voxel_m: float = Field(0.005, gt=0.0, description="voxel of the fused map")
 
 
 class AnalysisConfig(_Section):
     """Profile, deviation and anomaly settings."""
 
     profile_step_m: float = Field(0.10, gt=0.0)
+    station_step_m: float = Field(0.05, gt=0.0, description="centreline station spacing")
+    centerline_slice_m: float = Field(0.10, gt=0.0, description="slice length of the axis fits")
+    centerline_smooth_slices: int = Field(5, ge=3, description="Savitzky-Golay window (odd, slices)")
+    centerline_iterations: int = Field(4, ge=1)
+    wall_harmonics: int = Field(2, ge=1, le=6, description="Fourier order K of the clean section")
+    min_points_per_slice: int = Field(30, ge=6)
+    grid_step_m: float = Field(0.02, gt=0.0, description="unrolled wall cell length")
+    grid_clock_deg: float = Field(5.0, gt=0.0, le=90.0, description="unrolled wall cell width")
+    reference_iterations: int = Field(2, ge=1, description="refits of the clean wall with anomalies masked")
+    detect_depth_m: float = Field(0.003, gt=0.0, description="smallest anomaly depth reported")
+    noise_factor: float = Field(5.0, gt=0.0, description="detection threshold in units of the grid noise")
+    region_factor: float = Field(2.5, gt=0.0, description="region-growing threshold in grid noise units")
+    min_component_cells: int = Field(3, ge=1)
+    obstacle_fill_ratio: float = Field(0.7, gt=0.0, le=1.0, description="flat-topped share above which inward is an obstacle")
+    deposit_min_length_m: float = Field(0.5, gt=0.0)
+    deposit_clock_tolerance_deg: float = Field(60.0, ge=0.0, le=180.0)
+    joint_max_length_m: float = Field(0.12, gt=0.0)
+    joint_min_width_deg: float = Field(180.0, gt=0.0, le=360.0)
+    junction_min_width_deg: float = Field(20.0, gt=0.0)
+    junction_min_length_m: float = Field(0.05, gt=0.0)
+    junction_min_depth_m: float = Field(0.02, gt=0.0)
+    bend_min_angle_deg: float = Field(5.0, gt=0.0)
+    bend_min_curvature_per_m: float = Field(0.05, gt=0.0, description="curvature above which the axis bends")
+    bend_window_m: float = Field(0.25, gt=0.0, description="half-baseline of the curvature estimate")
 
 
 class ReportConfig(_Section):
-    colormap: str = "cividis"
+    colormap: str = Field("cividis", description="matplotlib colour map of map.ply, or 'thesis'")
+    deviation_range_m: float = Field(0.02, gt=0.0, description="deviation at the ends of the colour scale")
+    extra_cloud_formats: tuple[Literal["pcd", "las"], ...] = ()
+    max_plot_points: int = Field(30000, ge=100, description="points drawn in the plan and side views")
+    max_sections: int = Field(12, ge=0, description="anomaly cross-sections drawn")
 
 
 class PipeslamConfig(_Section):

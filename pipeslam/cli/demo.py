@@ -1,10 +1,34 @@
-"""`pipeslam demo` (not yet implemented)."""
+"""`pipeslam demo`: simulate the built-in mission, run the whole pipeline on it, score it."""
 
 from __future__ import annotations
 
-from pipeslam.errors import PipeslamError
+import time
+from pathlib import Path
+
+import typer
+
+from pipeslam.pipeline import resolve_config, run_mission
+
+DEMO_SCENARIO = "demo"
 
 
-def command() -> None:
-    """Not yet implemented."""
-    raise PipeslamError("'demo' is not implemented yet")
+def command(
+    out: Path = typer.Option(Path("pipeslam-demo"), "--out", "-o", help="Folder for the mission, the run and the scores."),
+    seed: int = typer.Option(7, "--seed", help="Seed of the simulated mission."),
+    mode: str = typer.Option("batch", "--mode", help="batch or online."),
+) -> None:
+    """Simulate the built-in mission and run the whole pipeline on it (no input needed)."""
+    from pipeslam.evaluation import evaluate_run, format_evaluation
+    from pipeslam.sim import load_scenario, write_simulation
+
+    start = time.perf_counter()
+    mission_dir = out / "mission"
+    run_dir = out / "run"
+    typer.echo(f"simulating scenario {DEMO_SCENARIO!r} (seed {seed}) → {mission_dir}", err=True)
+    write_simulation(load_scenario(DEMO_SCENARIO), mission_dir, seed=seed, fmt="ros1")
+    typer.echo(f"running pipeslam ({mode}) → {run_dir}", err=True)
+    config = resolve_config(mission_dir)
+    run_mission(mission_dir, config, run_dir, mode=mode)  # type: ignore[arg-type]
+    scores = evaluate_run(run_dir, mission_dir)
+    typer.echo(format_evaluation(scores))
+    typer.echo(f"report: {(run_dir / 'report.html').resolve()}  ({time.perf_counter() - start:.0f} s in all)")

@@ -188,6 +188,22 @@ class DeadReckoning:
         positions = np.column_stack([np.interp(t_ns, times, pos[:, i]) for i in range(3)])
         return make_transform(self._orientation_map(t_ns), positions)
 
+    def distance_at(self, t_ns: NDArray[np.int64]) -> NDArray[np.float64]:
+        """Encoder distance (m, cumulative as the encoder reports it) at the given times."""
+        if not len(self._enc_t):
+            raise EstimationError("dead reckoning has no encoder sample yet")
+        return np.interp(np.atleast_1d(t_ns), self._enc_t.view, self._enc_d.view)
+
+    def up_in_base(self, t_ns: int) -> NDArray[np.float64] | None:
+        """Gravity's "up" in the base frame at ``t_ns`` from the IMU, or None without IMU."""
+        if not len(self._imu_t):
+            return None
+        return self._orientation_world(np.array([t_ns]))[0].T @ np.array([0.0, 0.0, 1.0])
+
+    @property
+    def has_imu(self) -> bool:
+        return len(self._imu_t) > 0
+
     def trajectory(self) -> Trajectory:
         """The dead-reckoned poses at every integrated encoder sample."""
         self.finish_imu()

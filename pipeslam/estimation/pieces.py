@@ -1,0 +1,103 @@
+"""Pipe pieces of the graph: when a new one starts, and what each became.
+
+A piece is one straight stretch of pipe with its own axis frame ``A(j)``
+(``T_map_axis``: x along the axis in the direction of travel) and radius
+``R(j)``.  A keyframe's local fit joins the current piece unless its axis
+direction in the map frame has turned by more than ``max_angle_rad`` from the
+piece's, or the piece is already longer than ``max_length_m`` (a long piece
+would hide a slow curve); then a new piece starts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gtsam
+import numpy as np
+from numpy.typing import NDArray
+
+from pipeslam.factors.keys import A, R
+from pipeslam.products import PieceEstimate
+
+__all__ = ["Piece", "PieceTracker"]
+
+
+@dataclass(slots=True)
+class Piece:
+    index: int
+    direction_map: NDArray[np.float64]
+    start_distance_m: float
+    end_distance_m: float
+    radius_m: float
+    n_fits: int = 1
+    T_map_axis: NDArray[np.float64] | None = None
+    radius_sigma_m: float = float("nan")
+
+
+class PieceTracker:
+    """Assigns local fits to pipe pieces, creating pieces as the pipe changes."""
+
+    def __init__(self, max_angle_rad: float, max_length_m: float):
+        self.max_angle_rad = max_angle_rad
+        self.max_length_m = max_length_m
+        self.pieces: list[Piece] = []
+
+    @property
+    def current(self) -> Piece | None:
+        return self.pieces[-1] if self.pieces else None
+
+    def assign(self, direction_map: NDArray[np.float64], radius_m: float, distance_m: float) -> tuple[Piece, bool]:
+        """The piece a fit with this map-frame axis direction belongs to, and whether it is new."""
+        d = direction_map / np.linalg.norm(direction_map)
+        piece = self.current
+        if piece is not None:
+            angle = np.arccos(np.clip(abs(float(d @ piece.direction_map)), -1.0, 1.0))
+            length = distance_m - piece.start_distance_m
+            if angle <= self.max_angle_rad and length <= self.max_length_m:
+                piece.end_distance_m = distance_m
+                piece.n_fits += 1
+                return piece, False
+        new = Piece(len(self.pieces), d, distance_m, distance_m, radius_m)
+        self.pieces.append(new)
+        return new, True
+
+    @staticmethod
+    def initial_axis_frame(T_map_base: NDArray, point_base: NDArray, direction_base: NDArray) -> NDArray:
+        """``T_map_axis`` of a fitted axis: x along it, z the map's up made perpendicular, origin at the fit point."""
+        x = T_map_base[:3, :3] @ direction_base
+        x = x / np.linalg.norm(x)
+        up = np.array([0.0, 0.0, 1.0])
+        z = up - (up @ x) * x
+        if np.linalg.norm(z) < 1e-6:  # vertical pipe: any perpendicular will do
+            z = np.cross(x, [1.0, 0.0, 0.0])
+        z = z / np.linalg.norm(z)
+        T = np.eye(4)
+        T[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+        T[:3, 3] = T_map_base[:3, :3] @ point_base + T_map_base[:3, 3]
+        return T
+
+    def remember(self, values: gtsam.Values) -> None:
+        """Keep the latest estimate of every piece still in ``values`` (online pieces leave the window)."""
+        for piece in self.pieces:
+            if values.exists(A(piece.index)):
+                piece.T_map_axis = values.atPose3(A(piece.index)).matrix()
+                piece.radius_m = float(values.atVector(R(piece.index))[0])
+
+    def estimates(self, radius_sigmas: dict[int, float]) -> list[PieceEstimate]:
+        """The pieces as :class:`PieceEstimate`, chainage from the distance travelled."""
+        out = []
+        for piece in self.pieces:
+            if piece.T_map_axis is None:
+                continue
+            out.append(
+                PieceEstimate(
+                    index=piece.index,
+                    kind="straight",
+                    start_m=piece.start_distance_m,
+                    end_m=piece.end_distance_m,
+                    T_map_axis=piece.T_map_axis,
+                    radius_m=piece.radius_m,
+                    radius_sigma_m=radius_sigmas.get(piece.index, float("nan")),
+                )
+            )
+        return out

@@ -1,0 +1,362 @@
+"""pipeslam's estimator: a streaming factor graph over keyframes and pipe pieces.
+
+The recipe, one keyframe at a time (the same in batch and online mode; only
+the smoother differs, :mod:`pipeslam.estimation.smoother`):
+
+1. encoder + IMU dead reckoning predicts ``T_map_base`` at the keyframe;
+2. wheel-inertial odometry between consecutive keyframes: a built-in
+   ``BetweenFactorPose3`` (IMU relative rotation, encoder translation along
+   the IMU heading) under a robust kernel, so a slip becomes an outlier;
+3. the IMU's gravity direction: a built-in ``AttitudeFactorPose3``;
+4. LiDAR only: point-to-plane ICP of the keyframe's wall points against the
+   local map, as a ``BetweenFactorPose3`` with the registration's information
+   (weak along the axis and about it in a straight pipe, left weak);
+5. the keyframe's local cylinder fit ties the pose to the current pipe piece's
+   axis frame ``A(j)`` and radius ``R(j)`` (built-in between + prior, free
+   along the axis and in roll); a new piece starts when the fitted axis turns
+   by more than ``estimator.piece_max_angle_deg`` or the piece grows longer
+   than ``estimator.piece_max_length_m``; consecutive pieces are joined by a
+   joint factor (origin on the previous axis, small deflection).
+
+Sensor data waits in a queue until the dead reckoning has reached its time,
+so deskew and keyframe poses never extrapolate.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import deque
+from dataclasses import dataclass, field
+
+import gtsam
+import numpy as np
+from numpy.typing import NDArray
+
+from pipeslam.config import PipeslamConfig
+from pipeslam.cylinder import CylinderFit, fit_cylinder
+from pipeslam.errors import EstimationError, PipeslamError
+from pipeslam.estimation.deadreckoning import DeadReckoning
+from pipeslam.estimation.pieces import PieceTracker
+from pipeslam.estimation.smoother import make_smoother
+from pipeslam.factors.continuity import make_joint_between_factor
+from pipeslam.factors.cylinder import AxisFit, make_axis_fit_factors, make_axis_gauge_factor
+from pipeslam.factors.encoder import make_encoder_between_factor
+from pipeslam.factors.icp import make_icp_factor
+from pipeslam.factors.imu import make_attitude_factor
+from pipeslam.factors.keys import A, R, X
+from pipeslam.frontend.registration import LocalMap, register, voxel_downsample
+from pipeslam.geometry import invert, transform_points
+from pipeslam.products import PieceEstimate, RunProducts
+from pipeslam.types import EncoderSample, ImuSample, LidarScan, Message, RingFrame, Trajectory
+
+__all__ = ["PipeSlam", "PoseUpdate"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(slots=True)
+class PoseUpdate:
+    """What the online mode reports after each keyframe."""
+
+    t_ns: int
+    T_map_base: NDArray[np.float64]
+    diameter_m: float | None
+    keyframe: int
+
+
+@dataclass(slots=True)
+class _Keyframe:
+    index: int
+    t_ns: int
+    distance_m: float
+    points_base: NDArray[np.float64]  # what goes into the map
+    sigma_m: NDArray[np.float64] | None
+    info_eigenvalues: NDArray[np.float64] | None = None
+
+
+@dataclass(slots=True)
+class _RingBucket:
+    t_ns: list[int] = field(default_factory=list)
+    points_base: list[NDArray[np.float64]] = field(default_factory=list)
+    wall: list[NDArray[np.bool_]] = field(default_factory=list)
+    sigma: list[NDArray[np.float64]] = field(default_factory=list)
+
+
+class PipeSlam:
+    """Feed a mission's messages in time order; :meth:`finish` returns the products.
+
+    Parameters
+    ----------
+    config : PipeslamConfig
+        The resolved configuration.
+    mode : "batch" or "online"
+        Whole-mission smoothing, or a fixed-lag window as on the robot.
+    sensor : "lidar" or "ring"
+        Which exteroceptive stream the mission carries.
+    """
+
+    def __init__(self, config: PipeslamConfig, mode: str, sensor: str):
+        self.config = config
+        self.mode = mode
+        self.sensor = sensor
+        est = config.estimator
+        self._est = est
+        self._dr = DeadReckoning(config.imu.extrinsic.T_base_sensor)
+        self._smoother = make_smoother(mode, est.online_lag_m)
+        self._pieces = PieceTracker(np.radians(est.piece_max_angle_deg), est.piece_max_length_m)
+        self._keyframes: list[_Keyframe] = []
+        self._pending: deque[LidarScan | RingFrame] = deque()
+        self._T_pred: list[NDArray[np.float64]] = []
+        self._last_fit: CylinderFit | None = None
+        self._updates: list[PoseUpdate] = []
+        if sensor == "lidar":
+            from pipeslam.frontend.lidar import LidarFrontend
+
+            self._lidar = LidarFrontend(config)
+            self._local_map = LocalMap(
+                voxel_m=config.frontend.lidar.local_map_voxel_m,
+                max_keyframes=config.frontend.lidar.local_map_keyframes,
+            )
+        elif sensor == "ring":
+            from pipeslam.frontend.ring import RingFrontend
+
+            self._ring = RingFrontend(config)
+            self._bucket = _RingBucket()
+            self._T_base_ring = config.ring.extrinsic.T_base_sensor
+        else:
+            raise EstimationError(f"unknown sensor {sensor!r}: expected lidar or ring")
+
+    # --- input -------------------------------------------------------------
+    def feed(self, msg: Message) -> PoseUpdate | None:
+        """Take one message; returns the new pose after a keyframe closed, else None."""
+        record = msg.record
+        n_before = len(self._updates)
+        if isinstance(record, ImuSample):
+            self._dr.add_imu(record)
+        elif isinstance(record, EncoderSample):
+            self._dr.add_encoder(record)
+        elif isinstance(record, LidarScan | RingFrame):
+            self._pending.append(record)
+        self._drain()
+        return self._updates[-1] if len(self._updates) > n_before else None
+
+    def _drain(self, final: bool = False) -> None:
+        ready = self._dr.ready_until_ns
+        while self._pending and ready is not None:
+            record = self._pending[0]
+            end = record.t_ns
+            if isinstance(record, LidarScan) and len(record):
+                end += int(record.point_offset_ns.max(initial=0))
+            if end > ready and not final:
+                return
+            self._pending.popleft()
+            if isinstance(record, LidarScan):
+                kf = self._lidar.add_scan(record, self._dr.poses_at)
+                if kf is not None:
+                    self._lidar_keyframe(kf)
+            else:
+                self._ring_frame(record)
+
+    # --- LiDAR ----------------------------------------------------------------
+    def _lidar_keyframe(self, kf) -> None:  # noqa: ANN001 - pipeslam.frontend.lidar.LidarKeyframe
+        wall = kf.points_base[kf.wall_mask]
+        sigma = kf.point_sigma_m[kf.wall_mask]
+        map_points = voxel_downsample(kf.points_base, self._est.map_voxel_m)
+        lo, hi = self._est.axis_window_m
+        window = (wall[:, 0] >= lo) & (wall[:, 0] <= hi)
+        self._add_keyframe(kf.t_ns, wall, sigma, window, map_points, None)
+
+    # --- ring ----------------------------------------------------------------
+    def _ring_frame(self, frame: RingFrame) -> None:
+        meas = self._ring.process(frame)
+        if meas is None or not len(meas.points_ring):
+            return
+        keep = ~meas.reflection_mask
+        points_base = transform_points(self._T_base_ring, meas.points_ring[keep])
+        R_br = self._T_base_ring[:3, :3]
+        cov_base = R_br @ meas.point_cov[keep] @ R_br.T
+        sigma = np.sqrt(np.maximum(np.trace(cov_base, axis1=1, axis2=2), 1e-12))
+        self._bucket.t_ns.append(frame.t_ns)
+        self._bucket.points_base.append(points_base)
+        self._bucket.wall.append(meas.wall_mask[keep])
+        self._bucket.sigma.append(sigma)
+        d = self._dr.distance_at(np.array([frame.t_ns, self._bucket.t_ns[0]]))
+        span_s = (frame.t_ns - self._bucket.t_ns[0]) * 1e-9
+        if abs(d[0] - d[1]) >= self._est.keyframe_distance_m or span_s >= self._est.keyframe_max_interval_s:
+            self._close_ring_keyframe()
+
+    def _close_ring_keyframe(self) -> None:
+        bucket, self._bucket = self._bucket, _RingBucket()
+        if not bucket.t_ns:
+            return
+        t_kf = bucket.t_ns[len(bucket.t_ns) // 2]
+        T_map_kf = self._dr.poses_at(np.array([t_kf]))[0]
+        T_frames = self._dr.poses_at(np.asarray(bucket.t_ns, dtype=np.int64))
+        T_kf_frames = invert(T_map_kf) @ T_frames
+        points = np.vstack([transform_points(T, p) for T, p in zip(T_kf_frames, bucket.points_base, strict=True)])
+        wall = np.concatenate(bucket.wall)
+        sigma = np.concatenate(bucket.sigma)
+        self._add_keyframe(t_kf, points[wall], sigma[wall], None, points, sigma)
+
+    # --- the graph -----------------------------------------------------------
+    def _add_keyframe(
+        self,
+        t_ns: int,
+        wall_base: NDArray[np.float64],
+        wall_sigma: NDArray[np.float64],
+        fit_window: NDArray[np.bool_] | None,
+        map_points_base: NDArray[np.float64],
+        map_sigma: NDArray[np.float64] | None,
+    ) -> None:
+        est = self._est
+        k = len(self._keyframes)
+        T_pred = self._dr.poses_at(np.array([t_ns]))[0]
+        distance = float(self._dr.distance_at(np.array([t_ns]))[0])
+        factors = gtsam.NonlinearFactorGraph()
+        values = gtsam.Values()
+        stamps: dict[int, float] = {}
+        current = self._smoother.current()
+        self._icp_eigenvalues = None
+        if k == 0:
+            T_init = T_pred
+            sig = np.radians(est.attitude_sigma_deg)
+            prior = gtsam.noiseModel.Diagonal.Sigmas(np.array([sig, sig, 1e-6, 1e-6, 1e-6, 1e-6]))
+            factors.add(gtsam.PriorFactorPose3(X(0), gtsam.Pose3(T_pred), prior))
+        else:
+            T_prev_est = current.atPose3(X(k - 1)).matrix()
+            T_rel = invert(self._T_pred[-1]) @ T_pred
+            step = abs(distance - self._keyframes[-1].distance_m)
+            sig_along = est.encoder_sigma_rel * step + est.encoder_sigma_floor_m
+            sig_lat = est.nonholonomic_sigma_rel * step + est.encoder_sigma_floor_m
+            sig_rot = est.gyro_sigma_rad_per_m * step + est.gyro_sigma_floor_rad
+            factors.add(
+                make_encoder_between_factor(
+                    X(k - 1), X(k), float(T_rel[0, 3]), [sig_along, sig_lat, sig_lat],
+                    T_rel[:3, :3], sig_rot, t_meas=T_rel[:3, 3], kernel=est.encoder_kernel,
+                )
+            )
+            T_init = T_prev_est @ T_rel
+            if self.sensor == "lidar" and len(self._local_map) and len(wall_base) >= 7:
+                T_init = self._add_icp(factors, k, wall_base, T_rel, T_init)
+        up = self._dr.up_in_base(t_ns)
+        if up is not None:
+            factors.add(make_attitude_factor(X(k), up, np.radians(est.attitude_sigma_deg)))
+        values.insert(X(k), gtsam.Pose3(T_init))
+        stamps[X(k)] = distance
+        fit_points = wall_base if fit_window is None else wall_base[fit_window]
+        fit_sigma = wall_sigma if fit_window is None else wall_sigma[fit_window]
+        self._add_axis(factors, values, stamps, current, k, T_init, fit_points, fit_sigma, distance)
+        self._smoother.add(factors, values, stamps)
+        self._T_pred.append(T_pred)
+        sigma = map_sigma if map_sigma is not None else None
+        self._keyframes.append(_Keyframe(k, t_ns, distance, map_points_base, sigma, self._icp_eigenvalues))
+        if self.sensor == "lidar":
+            T_prev_new = None
+            if k > 0:
+                est_vals = self._smoother.current()
+                T_prev_new = invert(est_vals.atPose3(X(k - 1)).matrix()) @ est_vals.atPose3(X(k)).matrix()
+            self._local_map.add_keyframe(wall_base, T_prev_new)
+        T_now = self._smoother.current().atPose3(X(k)).matrix()
+        piece = self._pieces.current
+        diameter = 2.0 * float(self._smoother.current().atVector(R(piece.index))[0]) if piece else None
+        self._updates.append(PoseUpdate(t_ns, T_now, diameter, k))
+        self._pieces.remember(self._smoother.current())
+
+    def _add_icp(self, factors, k, wall_base, T_rel, T_init):  # noqa: ANN001, ANN202
+        cfg = self.config.frontend.lidar
+        try:
+            reg = register(
+                wall_base, self._local_map.points, T_rel,
+                max_correspondence_m=cfg.max_correspondence_m, robust_kernel_m=cfg.robust_kernel_m,
+                max_iterations=cfg.max_iterations, normal_radius_m=cfg.normal_radius_m,
+            )
+        except PipeslamError as err:
+            log.debug("keyframe %d: no ICP factor (%s)", k, err)
+            return T_init
+        factors.add(make_icp_factor(X(k - 1), X(k), reg.T_target_source, reg.information * self._est.icp_information_scale))
+        self._icp_eigenvalues = reg.eigenvalues
+        return self._smoother.current().atPose3(X(k - 1)).matrix() @ reg.T_target_source
+
+    def _add_axis(self, factors, values, stamps, current, k, T_init, points, sigma, distance) -> None:  # noqa: ANN001
+        est_cfg = self._est
+        cfg = self.config.frontend.lidar if self.sensor == "lidar" else None
+        min_points = cfg.fit_min_points if cfg is not None else 30
+        if len(points) < min_points:
+            return
+        try:
+            fit = fit_cylinder(points, sigmas=sigma, init=self._last_fit)
+        except PipeslamError as err:
+            log.debug("keyframe %d: no axis fit (%s)", k, err)
+            self._last_fit = None
+            return
+        self._last_fit = fit
+        cov = fit.covariance * self._est.axis_sigma_scale**2
+        lever = float(np.linalg.norm(np.cross(fit.point, fit.direction)))  # base origin to the fitted point
+        sig_dir = float(np.sqrt(0.5 * (cov[3, 3] + cov[4, 4])))
+        sig_off = float(np.sqrt(0.5 * (cov[0, 0] + cov[1, 1]) + (lever * sig_dir) ** 2))
+        d_base = fit.direction if fit.direction[0] >= 0 else -fit.direction
+        d_map = T_init[:3, :3] @ d_base
+        piece, is_new = self._pieces.assign(d_map, fit.radius_m, distance)
+        if is_new:
+            T_map_axis = self._pieces.initial_axis_frame(T_init, fit.point, d_base)
+            values.insert(A(piece.index), gtsam.Pose3(T_map_axis))
+            values.insert(R(piece.index), np.array([fit.radius_m]))
+            factors.add(make_axis_gauge_factor(A(piece.index), gtsam.Pose3(T_map_axis)))
+            estimate = gtsam.Values(current)
+            estimate.insert(A(piece.index), gtsam.Pose3(T_map_axis))
+            if piece.index > 0 and estimate.exists(A(piece.index - 1)):
+                factors.add(
+                    make_joint_between_factor(
+                        A(piece.index - 1), A(piece.index), np.radians(est_cfg.joint_sigma_deflection_deg),
+                        est_cfg.joint_sigma_offset_m, estimate,
+                    )
+                )
+        else:
+            estimate = gtsam.Values(current)
+        if not estimate.exists(X(k)):
+            estimate.insert(X(k), gtsam.Pose3(T_init))
+        axis_fit = AxisFit(
+            direction_base=d_base, point_base=fit.point, radius_m=fit.radius_m,
+            sigma_direction_rad=sig_dir, sigma_offset_m=sig_off,
+            sigma_radius_m=fit.radius_sigma_m * self._est.axis_sigma_scale,
+        )
+        for factor in make_axis_fit_factors(X(k), A(piece.index), R(piece.index), axis_fit, estimate):
+            factors.add(factor)
+        stamps[A(piece.index)] = distance
+        stamps[R(piece.index)] = distance
+
+    # --- output ----------------------------------------------------------------
+    def finish(self) -> RunProducts:
+        """Flush what is pending, solve, and return trajectory, map and pieces."""
+        self._dr.finish_imu()
+        self._drain(final=True)
+        if self.sensor == "lidar":
+            kf = self._lidar.flush(self._dr.poses_at)
+            if kf is not None:
+                self._lidar_keyframe(kf)
+        else:
+            self._close_ring_keyframe()
+        if not self._keyframes:
+            raise EstimationError("no keyframe could be made: the mission has no usable sensor data")
+        keys = [X(kf.index) for kf in self._keyframes]
+        piece_keys = [R(p.index) for p in self._pieces.pieces]
+        result = self._smoother.finish(keys, piece_keys)
+        T = np.stack([result.poses[key] for key in keys])
+        cov = np.stack([result.covariances[key] for key in keys])
+        t = np.array([kf.t_ns for kf in self._keyframes], dtype=np.int64)
+        points = [transform_points(T[i], kf.points_base) for i, kf in enumerate(self._keyframes)]
+        pose_index = np.concatenate([np.full(len(p), i) for i, p in enumerate(points)])
+        sigmas = [kf.sigma_m for kf in self._keyframes]
+        point_sigma = np.concatenate(sigmas) if all(s is not None for s in sigmas) else None
+        self._pieces.remember(result.values)
+        sigmas_r = {
+            j: float(np.sqrt(result.covariances[R(j)][0, 0]))
+            for j in range(len(self._pieces.pieces))
+            if R(j) in result.covariances
+        }
+        pieces = self._pieces.estimates(sigmas_r)
+        return RunProducts(
+            method="pipeslam", mode=self.mode, sensor=self.sensor,  # type: ignore[arg-type]
+            trajectory=Trajectory(t, T, cov), points_map=np.vstack(points),
+            point_sigma_m=point_sigma, point_pose_index=pose_index.astype(np.int64), pieces=pieces,
+        )

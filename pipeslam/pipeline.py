@@ -1,0 +1,126 @@
+"""One run: mission in, outputs out.
+
+``run_mission`` resolves the recording, streams its messages in time order
+into the chosen method's estimator, and hands the resulting
+:class:`~pipeslam.products.RunProducts` to the analysis and report stages.
+Every method (pipeslam's graph and the baselines) goes through the same
+path, so ``eval`` and ``bench`` treat them alike.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from pipeslam.config import PipeslamConfig, load_config
+from pipeslam.errors import EstimationError, InputError
+from pipeslam.estimation.deadreckoning import DeadReckoning
+from pipeslam.estimation.slam import PipeSlam
+from pipeslam.io import find_mission_config, open_mission, resolve_mission_path
+from pipeslam.products import RunProducts
+from pipeslam.progress import track
+from pipeslam.types import EncoderSample, ImuSample, Message, Role
+
+__all__ = ["METHODS", "estimate", "resolve_config", "run_mission"]
+
+log = logging.getLogger(__name__)
+
+Method = Literal["pipeslam", "odometry", "kiss-icp", "two-step"]
+METHODS: tuple[str, ...] = ("pipeslam", "odometry", "kiss-icp", "two-step")
+
+
+def resolve_config(mission: Path, files: Iterable[Path] = (), overrides: Iterable[str] = ()) -> PipeslamConfig:
+    """The run's configuration: defaults < the mission's own mission.yaml < files < overrides."""
+    base = find_mission_config(Path(mission)) or {}
+    return load_config(files, overrides, base=base)
+
+
+def _sensor_of(mission_path: Path, config: PipeslamConfig) -> str:
+    """``"lidar"``, ``"ring"`` or ``"none"``: the exteroceptive stream the mission carries."""
+    with open_mission(mission_path, config) as mission:
+        roles = {s.role for s in mission.streams if s.count > 0}
+    return "lidar" if Role.LIDAR in roles else "ring" if Role.RING in roles else "none"
+
+
+def _messages_with_progress(mission_path: Path, config: PipeslamConfig, roles: set[Role]) -> Iterator[Message]:
+    with open_mission(mission_path, config) as mission:
+        total = sum(s.count for s in mission.streams if s.role in roles)
+        if total == 0:
+            found = ", ".join(f"{s.topic} ({s.msgtype})" for s in mission.streams) or "no streams"
+            raise InputError(f"{mission_path}: no usable stream for this method (found {found})")
+        yield from track(mission.messages(roles), "reading mission", total=total)
+
+
+def _estimate_odometry(messages: Iterable[Message], config: PipeslamConfig) -> RunProducts:
+    """The thesis's dead reckoning: encoder distance along the IMU's orientation."""
+    dead_reckoning = DeadReckoning(config.imu.extrinsic.T_base_sensor)
+    n_imu = 0
+    for msg in messages:
+        record = msg.record
+        if isinstance(record, ImuSample):
+            dead_reckoning.add_imu(record)
+            n_imu += 1
+        elif isinstance(record, EncoderSample):
+            dead_reckoning.add_encoder(record)
+    notes = [] if n_imu else ["no IMU stream: the path is a straight line along the first heading"]
+    return RunProducts(
+        method="odometry", mode="batch", sensor="none",
+        trajectory=dead_reckoning.trajectory(), points_map=np.zeros((0, 3)), notes=notes,
+    )
+
+
+def _estimate_graph(messages: Iterable[Message], config: PipeslamConfig, mode: str, sensor: str) -> RunProducts:
+    slam = PipeSlam(config, mode, sensor)
+    for msg in messages:
+        slam.feed(msg)
+    return slam.finish()
+
+
+def estimate(
+    mission: Path,
+    config: PipeslamConfig,
+    *,
+    method: Method = "pipeslam",
+    mode: Literal["batch", "online"] = "batch",
+) -> RunProducts:
+    """Run one method over a mission and return what it estimated."""
+    mission_path = resolve_mission_path(Path(mission))
+    start = time.perf_counter()
+    sensor = _sensor_of(mission_path, config)
+    motion = {Role.IMU, Role.ENCODER}
+    if method == "pipeslam" and sensor != "none":
+        roles = motion | {Role.LIDAR if sensor == "lidar" else Role.RING}
+        products = _estimate_graph(_messages_with_progress(mission_path, config, roles), config, mode, sensor)
+    elif method in ("odometry", "pipeslam"):
+        products = _estimate_odometry(_messages_with_progress(mission_path, config, motion), config)
+        if method == "pipeslam":
+            products.method = "pipeslam"
+            products.notes.append("no LiDAR or ring stream: the estimate is encoder + IMU dead reckoning")
+    else:
+        raise EstimationError(f"--method {method}: not available in this version")
+    products.mode = mode
+    products.runtime_s = time.perf_counter() - start
+    return products
+
+
+def run_mission(
+    mission: Path,
+    config: PipeslamConfig,
+    out_dir: Path,
+    *,
+    method: Method = "pipeslam",
+    mode: Literal["batch", "online"] = "batch",
+) -> RunProducts:
+    """Estimate, analyse and write every output of one run into ``out_dir``."""
+    from pipeslam.outputs import write_outputs
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    products = estimate(mission, config, method=method, mode=mode)
+    write_outputs(out_dir, products, config, mission=Path(mission))
+    return products

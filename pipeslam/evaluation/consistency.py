@@ -6,12 +6,23 @@ so ``e`` lives in the base frame), the error is
 ``e = Log(T_est⁻¹ · T_true)`` and ``NEES = eᵀ P⁻¹ e``.  A consistent
 estimator gives NEES ~ χ²₆: mean 6, and 95 % of the poses below
 ``χ²₆(0.95) ≈ 12.59``.  A covariance ``k`` times too small gives a mean of ``6k``.
+
+The aligned variant first moves the whole estimate by the rigid transform
+``A`` (truth map ← estimated map) that minimises ``Σᵢ NEESᵢ`` — the
+maximum-likelihood gauge, so that a global offset of the map frame is
+forgiven but nothing else.  Gauss–Newton from the positions' Umeyama fit:
+with ``T'ᵢ = Exp(η) A T_est,i``, ``eᵢ(η) ≈ eᵢ − Bᵢ η`` where
+``Bᵢ = Ad(T_true,i⁻¹)`` (first order, the right Jacobian of ``eᵢ`` taken as I),
+so ``η = (Σ Bᵢᵀ Pᵢ⁻¹ Bᵢ)⁻¹ Σ Bᵢᵀ Pᵢ⁻¹ eᵢ``.  A plain position fit would be
+the wrong gauge here: its rotation error, tiny for positions, can be large
+against tight rotation covariances.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+import gtsam
 import numpy as np
 from numpy.typing import NDArray
 from scipy.stats import chi2
@@ -22,11 +33,13 @@ from pipeslam.evaluation.trajectory import align_se3
 from pipeslam.geometry import invert, skew, so3_log
 from pipeslam.types import Trajectory
 
-__all__ = ["nees", "nees_values", "se3_log"]
+__all__ = ["adjoint", "gauge_alignment", "nees", "nees_values", "se3_log"]
 
 FloatArray = NDArray[np.float64]
 DOF = 6
 CONFIDENCE = 0.95
+GAUGE_ITERATIONS = 20
+GAUGE_STEP_TOL = 1e-12
 
 
 def se3_log(T: FloatArray) -> FloatArray:
@@ -49,6 +62,37 @@ def se3_log(T: FloatArray) -> FloatArray:
     V_inv = np.eye(3) - 0.5 * W + coef[:, None, None] * (W @ W)
     v = np.einsum("nij,nj->ni", V_inv, T[:, :3, 3])
     return np.hstack([omega, v])
+
+
+def adjoint(T: FloatArray) -> FloatArray:
+    """Adjoint (N, 6, 6) of transforms (N, 4, 4) in the ``[ω, v]`` order: ``[[R, 0], [[t]× R, R]]``."""
+    R, t = T[:, :3, :3], T[:, :3, 3]
+    Ad = np.zeros((T.shape[0], 6, 6))
+    Ad[:, :3, :3] = R
+    Ad[:, 3:, 3:] = R
+    Ad[:, 3:, :3] = skew(t) @ R
+    return Ad
+
+
+def gauge_alignment(
+    T_est: FloatArray, T_true: FloatArray, cov: FloatArray, T_init: FloatArray
+) -> FloatArray:
+    """Rigid ``A`` (4, 4) minimising ``Σᵢ NEES(A · T_est,i)``; Gauss–Newton from ``T_init``.
+
+    ``T_est``, ``T_true`` (N, 4, 4) ``T_map_base``; ``cov`` (N, 6, 6) as in
+    :func:`nees_values`.  See the module docstring for the step.
+    """
+    info = np.linalg.inv(0.5 * (cov + np.swapaxes(cov, -1, -2)))
+    B = adjoint(invert(T_true))
+    H = np.einsum("nki,nkl,nlj->ij", B, info, B)
+    A = np.asarray(T_init, dtype=float)
+    for _ in range(GAUGE_ITERATIONS):
+        e = se3_log(invert(A @ T_est) @ T_true)
+        eta = np.linalg.solve(H, np.einsum("nki,nkl,nl->i", B, info, e))
+        A = gtsam.Pose3.Expmap(eta).matrix() @ A
+        if np.linalg.norm(eta) < GAUGE_STEP_TOL:
+            break
+    return A
 
 
 def nees_values(T_est: FloatArray, T_true: FloatArray, cov: FloatArray) -> FloatArray:
@@ -92,8 +136,8 @@ def nees(est: Trajectory, truth: Trajectory, *, max_dt_s: float = 0.01) -> dict[
         True ``T_map_base``.  The map frame is defined (origin at the first
         pose, z up, first yaw 0), so the unaligned NEES is the one that
         counts; the aligned variant first moves the estimate by the rigid
-        transform of :func:`~pipeslam.evaluation.trajectory.align_se3`
-        (left-multiplied, so the base-frame covariances are unchanged).
+        transform of :func:`gauge_alignment` (left-multiplied, so the
+        base-frame covariances are unchanged).
     max_dt_s
         Stamp tolerance of the association, seconds.
 
@@ -116,14 +160,16 @@ def nees(est: Trajectory, truth: Trajectory, *, max_dt_s: float = 0.01) -> dict[
     T_est = est.T_map_base[assoc.idx_est]
     T_true = truth.T_map_base[assoc.idx_truth]
     cov = est.covariance[assoc.idx_est]
-    T_align, method = align_se3(assoc.evo_est, assoc.evo_truth)
+    values = nees_values(T_est, T_true, cov)  # checks the covariances first
+    T_init, _ = align_se3(assoc.evo_est, assoc.evo_truth)
+    T_align = gauge_alignment(T_est, T_true, cov, T_init)
     bound = float(chi2.ppf(CONFIDENCE, DOF))
     aligned = _summary(nees_values(T_align @ T_est, T_true, cov), bound)
-    aligned["alignment"] = method
+    aligned.update(alignment="min Σ NEES (rigid)", T_align=T_align.tolist())
     return {
         "poses": len(assoc),
         "dof": DOF,
         "chi2_95": bound,
-        "unaligned": _summary(nees_values(T_est, T_true, cov), bound),
+        "unaligned": _summary(values, bound),
         "aligned": aligned,
     }

@@ -27,7 +27,11 @@ _ITEM_FIELDS = {
     "segments": ("start_m", "end_m", "diameter_m"),
     "pieces": ("start_m", "end_m", "diameter_m"),
 }
-_KINDS: dict[str, tuple[type, ...]] = {"number": (int, float), "list": (list,), "object": (dict,)}
+_KINDS: dict[str, tuple[type, ...]] = {
+    "a number": (int, float),
+    "a list": (list,),
+    "an object": (dict,),
+}
 
 
 def _require(path: Path) -> Path:
@@ -37,7 +41,7 @@ def _require(path: Path) -> Path:
 
 
 def read_json(path: Path, required: dict[str, str]) -> dict[str, Any]:
-    """Load a JSON object; each ``required`` key must hold a "number", "list" or "object"."""
+    """Load a JSON object; each ``required`` key must hold "a number", "a list" or "an object"."""
     try:
         data = json.loads(_require(path).read_text())
     except (OSError, json.JSONDecodeError) as err:
@@ -47,7 +51,7 @@ def read_json(path: Path, required: dict[str, str]) -> dict[str, Any]:
     for key, kind in required.items():
         value = data.get(key)
         if not isinstance(value, _KINDS[kind]) or isinstance(value, bool):
-            raise InputError(f"{path}: key '{key}' missing or not a {kind}")
+            raise InputError(f"{path}: key '{key}' missing or not {kind}")
     for key, fields in _ITEM_FIELDS.items():
         items = data.get(key) or []
         if not isinstance(items, list):
@@ -109,7 +113,7 @@ def read_run(run_dir: Path) -> tuple[Trajectory, Trajectory | None, dict[str, An
     """Estimated poses, the poses with covariances (None without covariance.npz), report.json."""
     run_dir = Path(run_dir)
     est = read_tum(_require(run_dir / "trajectory.tum"))
-    report = read_json(run_dir / "report.json", {"diameter": "object", "anomalies": "list"})
+    report = read_json(run_dir / "report.json", {"diameter": "an object", "anomalies": "a list"})
     if not isinstance(report["diameter"].get("value_m"), int | float):
         raise InputError(
             f"{run_dir / 'report.json'}: key 'diameter.value_m' missing or not a number"
@@ -124,6 +128,7 @@ def read_truth(truth_dir: Path) -> tuple[Trajectory, dict[str, Any]]:
     truth_dir = Path(truth_dir)
     poses = read_tum(_require(truth_dir / "truth.tum"))
     truth = read_json(
-        truth_dir / "truth.json", {"diameter_m": "number", "pieces": "list", "anomalies": "list"}
+        truth_dir / "truth.json",
+        {"diameter_m": "a number", "pieces": "a list", "anomalies": "a list"},
     )
     return poses, truth

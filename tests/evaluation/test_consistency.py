@@ -8,7 +8,7 @@ import pytest
 from eval_fixtures import make_truth, subsample
 
 from pipeslam.errors import InputError
-from pipeslam.evaluation import nees, nees_values, se3_log
+from pipeslam.evaluation import gauge_alignment, nees, nees_values, se3_log
 from pipeslam.types import Trajectory
 
 N_POSES = 2000
@@ -85,3 +85,29 @@ def test_missing_or_broken_covariance_raises() -> None:
     broken = Trajectory(t_ns=truth.t_ns, T_map_base=truth.T_map_base, covariance=cov)
     with pytest.raises(InputError, match="covariance of pose 3 is not positive definite"):
         nees(broken, truth)
+
+
+def test_aligned_variant_forgives_only_a_global_offset_of_the_map() -> None:
+    rng = np.random.default_rng(8)
+    truth = make_truth(duration_s=N_POSES / 100.0 - 0.01)
+    cov = random_covariances(rng, len(truth))
+    est = perturbed(truth, cov, rng)
+    offset = gtsam.Pose3.Expmap(np.array([0.0, 0.0, 0.02, 0.05, -0.03, 0.0])).matrix()  # yaw 20 mrad, 6 cm
+    moved = Trajectory(t_ns=est.t_ns, T_map_base=offset @ est.T_map_base, covariance=cov)
+    res = nees(moved, truth)
+    assert res["unaligned"]["mean_nees"] > 5 * 6.0
+    assert res["aligned"]["mean_nees"] == pytest.approx(6.0, abs=MEAN_TOL)
+    np.testing.assert_allclose(np.array(res["aligned"]["T_align"]) @ offset, np.eye(4), atol=2e-3)
+
+
+def test_gauge_alignment_is_a_minimum_of_the_summed_nees() -> None:
+    rng = np.random.default_rng(9)
+    truth = make_truth(duration_s=3.0)
+    cov = random_covariances(rng, len(truth))
+    est = perturbed(truth, cov, rng)
+    A = gauge_alignment(est.T_map_base, truth.T_map_base, cov, np.eye(4))
+    best = nees_values(A @ est.T_map_base, truth.T_map_base, cov).sum()
+    for k in range(6):
+        for sign in (-1.0, 1.0):
+            step = gtsam.Pose3.Expmap(sign * 1e-4 * np.eye(6)[k]).matrix()
+            assert nees_values(step @ A @ est.T_map_base, truth.T_map_base, cov).sum() > best

@@ -1,0 +1,101 @@
+"""evaluate_run on folders written in the test, and the `pipeslam eval` command."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+from eval_fixtures import make_truth, report_from_truth, subsample, truth_document
+
+from pipeslam.cli.app import main
+from pipeslam.errors import InputError
+from pipeslam.evaluation import evaluate_run
+from pipeslam.types import Trajectory
+
+
+@pytest.fixture
+def folders(write_truth: Callable[..., Path], write_run: Callable[..., Path]) -> tuple[Path, Path]:
+    """A truth folder and a run that reproduces it at 10 Hz with 1 cm / 1 mrad covariances."""
+    truth = make_truth()
+    doc = truth_document(truth.distance_m)
+    est = subsample(truth, 10)
+    cov = np.tile(np.diag([1e-6] * 3 + [1e-4] * 3), (len(est), 1, 1))
+    est = Trajectory(t_ns=est.t_ns, T_map_base=est.T_map_base, covariance=cov)
+    return write_run(est, report_from_truth(doc)), write_truth(truth, doc)
+
+
+def test_truth_against_itself_scores_perfectly(folders: tuple[Path, Path]) -> None:
+    run, truth = folders
+    res = evaluate_run(run, truth)
+    traj = res["trajectory"]
+    # TUM files keep 1 µm and 1e-9 quaternions: that is all the error left
+    assert traj["ape_unaligned"]["rmse_m"] == pytest.approx(0.0, abs=1e-6)
+    assert traj["ape_aligned"]["rmse_m"] == pytest.approx(0.0, abs=1e-6)
+    assert traj["rpe"]["rmse_m"] == pytest.approx(0.0, abs=1e-6)
+    assert res["diameter"]["error_m"] == pytest.approx(0.0, abs=1e-15)
+    assert res["anomalies"]["f1"] == 1.0
+    assert res["consistency"]["unaligned"]["mean_nees"] == pytest.approx(0.0, abs=1e-3)
+    assert any("'end' kept out of recall" in n for n in res["notes"])
+
+
+def test_missing_covariance_gives_null_consistency_with_a_note(folders: tuple[Path, Path]) -> None:
+    run, truth = folders
+    (run / "covariance.npz").unlink()
+    res = evaluate_run(run, truth)
+    assert res["consistency"] is None
+    assert any("covariance.npz not found" in n for n in res["notes"])
+
+
+def test_bad_inputs_name_the_file(folders: tuple[Path, Path]) -> None:
+    run, truth = folders
+    np.savez(run / "covariance.npz", t=np.zeros(3), cov=np.zeros((3, 3, 3)))
+    with pytest.raises(InputError, match=r"covariance\.npz: expected t \(N,\) and cov \(N, 6, 6\)"):
+        evaluate_run(run, truth)
+    np.savez(run / "covariance.npz", t=np.array([5.0]), cov=np.eye(6)[None])
+    with pytest.raises(InputError, match=r"covariance\.npz: t\[0\] = 5\.000000 s has no pose"):
+        evaluate_run(run, truth)
+    (run / "covariance.npz").unlink()
+    report = json.loads((run / "report.json").read_text())
+    del report["diameter"]
+    (run / "report.json").write_text(json.dumps(report))
+    with pytest.raises(InputError, match=r"report\.json: key 'diameter' missing or not an object"):
+        evaluate_run(run, truth)
+    doc = json.loads((truth / "truth.json").read_text())
+    doc["pieces"][0].pop("end_m")
+    (truth / "truth.json").write_text(json.dumps(doc))
+    with pytest.raises(InputError, match=r"truth\.json: pieces\[0\] needs numbers start_m, end_m, diameter_m"):
+        evaluate_run(run, truth)
+
+
+def test_cli_writes_eval_json_and_prints_a_table(
+    folders: tuple[Path, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    run, truth = folders
+    assert main(["eval", str(run), "--truth", str(truth)]) == 0
+    written = json.loads((run / "eval.json").read_text())
+    assert written["anomalies"]["f1"] == 1.0
+    assert written["trajectory"]["matched_poses"] == 101
+    out = capsys.readouterr().out
+    assert "APE unaligned rmse" in out and "anomalies P / R / F1" in out
+
+
+def test_cli_out_option_and_tolerance(folders: tuple[Path, Path], tmp_path: Path) -> None:
+    run, truth = folders
+    target = tmp_path / "scores" / "e.json"
+    assert main(["eval", str(run), "--truth", str(truth), "--out", str(target),
+                 "--anomaly-tolerance", "0.2"]) == 0
+    assert json.loads(target.read_text())["anomalies"]["tolerance_m"] == 0.2
+    assert not (run / "eval.json").exists()
+
+
+def test_cli_missing_truth_exits_2_with_one_line(
+    folders: tuple[Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run, _ = folders
+    missing = tmp_path / "nowhere"
+    assert main(["eval", str(run), "--truth", str(missing)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"pipeslam: error: {missing / 'truth.tum'}: file not found"]

@@ -104,17 +104,24 @@ def nees_values(T_est: FloatArray, T_true: FloatArray, cov: FloatArray) -> Float
         When a covariance is not symmetric positive definite.
     """
     e = se3_log(invert(T_est) @ T_true)
-    sym = 0.5 * (cov + np.swapaxes(cov, -1, -2))
-    try:
-        L = np.linalg.cholesky(sym)
-    except np.linalg.LinAlgError as err:
-        bad = int(np.argmin(np.linalg.eigvalsh(sym).min(axis=1)))
-        raise InputError(f"covariance of pose {bad} is not positive definite") from err
-    y = np.linalg.solve(L, e[:, :, None])[:, :, 0]
+    y = np.linalg.solve(_cholesky(cov), e[:, :, None])[:, :, 0]
     return np.sum(y**2, axis=1)
 
 
-def _summary(values: FloatArray, bound: float) -> dict[str, float]:
+def _cholesky(cov: FloatArray) -> FloatArray:
+    """Lower Cholesky factors (N, 6, 6) of the symmetrised covariances; InputError naming the first bad one."""
+    finite = np.all(np.isfinite(cov), axis=(1, 2))
+    if not np.all(finite):
+        raise InputError(f"covariance of pose {int(np.argmin(finite))} is not finite")
+    sym = 0.5 * (cov + np.swapaxes(cov, -1, -2))
+    try:
+        return np.linalg.cholesky(sym)
+    except np.linalg.LinAlgError as err:
+        bad = int(np.argmax(np.linalg.eigvalsh(sym).min(axis=1) <= 0))
+        raise InputError(f"covariance of pose {bad} is not positive definite") from err
+
+
+def _summary(values: FloatArray, bound: float) -> dict[str, Any]:
     mean = float(np.mean(values))
     return {
         "mean_nees": mean,
@@ -156,11 +163,12 @@ def nees(est: Trajectory, truth: Trajectory, *, max_dt_s: float = 0.01) -> dict[
     """
     if est.covariance is None:
         raise InputError("the estimated trajectory has no covariances")
+    _cholesky(est.covariance)  # name a bad covariance by its index in ``est``
     assoc = associate(est, truth, max_dt_s=max_dt_s)
     T_est = est.T_map_base[assoc.idx_est]
     T_true = truth.T_map_base[assoc.idx_truth]
     cov = est.covariance[assoc.idx_est]
-    values = nees_values(T_est, T_true, cov)  # checks the covariances first
+    values = nees_values(T_est, T_true, cov)
     T_init, _ = align_se3(assoc.evo_est, assoc.evo_truth)
     T_align = gauge_alignment(T_est, T_true, cov, T_init)
     bound = float(chi2.ppf(CONFIDENCE, DOF))

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from pipeslam.errors import InputError
 from pipeslam.evaluation.anomalies import match_anomalies
 from pipeslam.evaluation.consistency import nees
 from pipeslam.evaluation.diameter import diameter_errors
@@ -61,7 +62,10 @@ def evaluate_run(
     if est_with_cov is None:
         notes.append(f"consistency: {run_dir / 'covariance.npz'} not found, NEES not computed")
     else:
-        consistency = nees(est_with_cov, truth_poses, max_dt_s=max_dt_s)
+        try:
+            consistency = nees(est_with_cov, truth_poses, max_dt_s=max_dt_s)
+        except InputError as err:
+            raise InputError(f"{run_dir / 'covariance.npz'}: {err}") from err
     anomalies = match_anomalies(report["anomalies"], truth["anomalies"], anomaly_tolerance_m)
     if anomalies["ends"] is not None and anomalies["ends"]["count"]:
         notes.append(

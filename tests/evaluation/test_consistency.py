@@ -111,3 +111,12 @@ def test_gauge_alignment_is_a_minimum_of_the_summed_nees() -> None:
         for sign in (-1.0, 1.0):
             step = gtsam.Pose3.Expmap(sign * 1e-4 * np.eye(6)[k]).matrix()
             assert nees_values(step @ A @ est.T_map_base, truth.T_map_base, cov).sum() > best
+
+
+def test_non_finite_covariance_is_named() -> None:
+    truth = make_truth(duration_s=1.0)
+    cov = np.tile(np.eye(6), (len(truth), 1, 1))
+    cov[7, 0, 1] = np.nan
+    broken = Trajectory(t_ns=truth.t_ns, T_map_base=truth.T_map_base, covariance=cov)
+    with pytest.raises(InputError, match="covariance of pose 7 is not finite"):
+        nees(broken, truth)

@@ -54,6 +54,10 @@ def test_bad_inputs_name_the_file(folders: tuple[Path, Path]) -> None:
     np.savez(run / "covariance.npz", t=np.zeros(3), cov=np.zeros((3, 3, 3)))
     with pytest.raises(InputError, match=r"covariance\.npz: expected t \(N,\) and cov \(N, 6, 6\)"):
         evaluate_run(run, truth)
+    est = subsample(make_truth(), 10)
+    np.savez(run / "covariance.npz", t=est.t_ns * 1e-9, cov=np.zeros((len(est), 6, 6)))
+    with pytest.raises(InputError, match=r"covariance\.npz: covariance of pose 0 is not positive definite"):
+        evaluate_run(run, truth)
     np.savez(run / "covariance.npz", t=np.array([5.0]), cov=np.eye(6)[None])
     with pytest.raises(InputError, match=r"covariance\.npz: t\[0\] = 5\.000000 s has no pose"):
         evaluate_run(run, truth)

@@ -91,8 +91,9 @@ def joint_measurement(T_1_2_current: gtsam.Pose3) -> gtsam.Pose3:
     """Measured ``T_axis1_axis2`` of a straight joint with the free roll and axial offset filled.
 
     Rotation: the twist about x of the current relative rotation (swing-twist
-    split); translation ``(t_x, 0, 0)`` of the current one.  The error
-    ``Log(meas⁻¹ · current)`` then has exactly zero rx and tx components.
+    split); translation ``(t_x, 0, 0)`` of the current one.  Then
+    ``meas⁻¹ · current`` rotates about an axis ⟂ x (``Log``'s rx exactly 0) and
+    translates ⟂ x (``Log``'s tx second order in the residual).
     """
     R = T_1_2_current.rotation().matrix()
     roll = np.arctan2(R[2, 1] - R[1, 2], R[1, 1] + R[2, 2])

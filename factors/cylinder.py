@@ -23,7 +23,8 @@ fix them with :func:`make_axis_gauge_factor` (or continuity factors).
 
 The built-in formulation (:func:`make_axis_fit_factors`) uses a keyframe's
 local axis fit instead of its points: ``BetweenFactorPose3(X(k), A(j),
-T_base_axis)`` with :data:`FREE_SIGMA` on rx and tx of the axis frame and the
+T_base_axis)`` with the fit's information (its sigmas carried to the
+measured origin) and ``1/FREE_SIGMA²`` on rx and tx of the axis frame, and the
 fitted radius as a prior on ``R(j)``.  Pose3's Logmap mixes rotation into the
 translation error (``V(ω)⁻¹ t``), so the free roll and axial position of the
 measured ``T_base_axis`` are taken from the current estimate
@@ -124,9 +125,13 @@ def make_cylinder_factor(
 class AxisFit:
     """A keyframe's local cylinder fit, in its base frame.
 
-    ``direction_base`` (3,) the axis direction, ``point_base`` (3,) a point on
-    the axis (m), ``radius_m``; sigmas of the direction (rad, isotropic about
-    the axis), of the axis offset perpendicular to it (m) and of the radius (m).
+    ``direction_base`` (3,) the axis direction; ``point_base`` (3,) the axis
+    point where the offset sigma applies and the direction and offset errors
+    are uncorrelated (the axial centroid of the fitted points), m;
+    ``radius_m``; sigmas of the direction (rad, isotropic about the axis), of
+    the axis offset perpendicular to it at ``point_base`` (m), of the radius (m).
+    The fit's radius–axis correlation is neglected (small for points all round
+    the wall).
     """
 
     direction_base: np.ndarray
@@ -145,8 +150,9 @@ def axis_measurement(
     The rotation is the smallest rotation taking the current axis x to
     ``direction_base`` (sign chosen along the current x) applied to the
     current rotation; the origin is the point of the measured axis nearest the
-    current origin.  The error ``Log(meas⁻¹ · current)`` then has exactly zero
-    rx and tx components.
+    current origin.  Then ``meas⁻¹ · current`` is a rotation about an axis ⟂ x
+    (so ``Log``'s rx is exactly 0) and a translation ⟂ x (so ``Log``'s tx,
+    ``(V(ω)⁻¹ t)_x``, is second order in the residual).
     """
     d = np.asarray(direction_base, dtype=float)
     d = d / np.linalg.norm(d)
@@ -165,24 +171,44 @@ def axis_measurement(
     return gtsam.Pose3(gtsam.Rot3(R_meas), origin)
 
 
+def _axis_fit_information(s_c: float, sigma_dir: float, sigma_off: float) -> np.ndarray:
+    """6×6 information of ``Log(meas⁻¹ · T_base_axis)`` for a fit centred at axial ``s_c``.
+
+    To first order the estimated axis, in the measured frame, passes through
+    ``(s, t_y + s·r_z, t_z − s·r_y)``: offset at the fit centre
+    ``(t_y + s_c r_z, t_z − s_c r_y) ~ N(0, σ_off²)`` and direction
+    ``(r_z, −r_y) ~ N(0, σ_dir²)``; rx and tx get ``1/FREE_SIGMA²``.
+    """
+    M = np.zeros((4, 6))
+    M[0, [4, 2]] = [1.0 / sigma_off, s_c / sigma_off]
+    M[1, [5, 1]] = [1.0 / sigma_off, -s_c / sigma_off]
+    M[2, 2] = 1.0 / sigma_dir
+    M[3, 1] = -1.0 / sigma_dir
+    info = M.T @ M
+    info[0, 0] = info[3, 3] = FREE_SIGMA**-2
+    return info
+
+
 def make_axis_fit_factors(
     key_x: int, key_a: int, key_r: int, fit: AxisFit, values: gtsam.Values
 ) -> list[gtsam.NonlinearFactor]:
     """Built-in formulation of a keyframe's cylinder constraint from its local axis fit.
 
-    Returns ``[BetweenFactorPose3(X, A, T_base_axis), PriorFactorVector(R, [r])]``
-    with sigmas ``[FREE, σ_dir, σ_dir, FREE, σ_off, σ_off]`` (axis frame) and
-    ``σ_r``; the free components are filled from ``values`` (call again with
-    the current values to refresh them).
+    Returns ``[BetweenFactorPose3(X, A, T_base_axis), PriorFactorVector(R, [r])]``.
+    The Between's information (:func:`_axis_fit_information`) holds the fit's
+    direction and offset sigmas carried from ``fit.point_base`` to the measured
+    origin, and ``1/FREE_SIGMA²`` on rx and tx; the free components are filled
+    from ``values`` (call again with the current values to refresh them).
     """
     s = check_sigmas(
         [fit.sigma_direction_rad, fit.sigma_offset_m, fit.sigma_radius_m], "axis fit sigmas", 3
     )
     T_base_axis = values.atPose3(key_x).between(values.atPose3(key_a))
     measured = axis_measurement(fit.direction_base, fit.point_base, T_base_axis)
-    sigmas = np.array([FREE_SIGMA, s[0], s[0], FREE_SIGMA, s[1], s[1]])
+    s_c = float(measured.transformTo(np.asarray(fit.point_base, dtype=float))[0])
+    info = _axis_fit_information(s_c, s[0], s[1])
     between = gtsam.BetweenFactorPose3(
-        key_x, key_a, measured, gtsam.noiseModel.Diagonal.Sigmas(sigmas)
+        key_x, key_a, measured, gtsam.noiseModel.Gaussian.Information(info)
     )
     prior = gtsam.PriorFactorVector(
         key_r, np.array([fit.radius_m]), gtsam.noiseModel.Isotropic.Sigma(1, s[2])

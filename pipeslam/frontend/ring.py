@@ -127,12 +127,13 @@ class RingFrontend:
             0,
         )
 
-    def _fit(self, points: FloatArray, init: RingFit | None) -> RingFit:
+    def _fit(self, points: FloatArray, init: RingFit | None, multistart: bool) -> RingFit:
         return fit_ring(
             points,
             tilt_prior_rad=self._tilt_prior,
             tilt_prior_sigma_rad=self._tilt_sigma,
             init=init,
+            multistart=multistart,
             max_iterations=self.settings.fit_max_iterations,
         )
 
@@ -158,7 +159,8 @@ class RingFrontend:
         none = np.zeros(n, dtype=bool)
         try:
             _, _, inliers = robust_circle(points[:, 1:], band_m=s.deviation_min_m)
-            rough = self._fit(points[inliers], self._history[-1] if self._history else None)
+            previous = self._history[-1] if self._history else None
+            rough = self._fit(points[inliers], previous, multistart=previous is None)
             e = radial_residuals(rough, points)
             t = deviation_threshold(e, s.deviation_sigma, s.deviation_min_m)
             history = (
@@ -168,7 +170,7 @@ class RingFrontend:
             )
             reflection, inward = reject_reflections(e, t, history_residual_m=history)
             wall = ~(reflection | inward)
-            fit = self._fit(points[wall], rough)
+            fit = self._fit(points[wall], rough, multistart=False)
         except EstimationError:
             c["fits_failed"] += 1
             nan = np.full(n, np.nan)

@@ -10,7 +10,7 @@ distance to the axis minus R (positive outward)::
 
 Five parameters p = (a_y, a_z, τ_y, τ_z, R) are found by Levenberg–Marquardt
 on Σ eᵢ²/s² + ‖(τ − τ̄)/σ_τ‖² (a Gaussian prior on the tilt, τ̄ from the
-caller, e.g. the mounting of the sensor), optionally with a Tukey loss.
+caller, e.g. the mounting of the sensor).
 Because the ring lies on a cone, not in a plane, its points spread along x
 with the offset and the tilt, which makes the tilt observable from one ring;
 near a centred, untilted sensor that information vanishes and the prior
@@ -37,6 +37,7 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 _MIN_POINTS = 6
+_MAX_DAMPING_TRIES = 6
 _S2_FLOOR = 1e-18  # (1 nm)²: keeps a noiseless ring's normal equations finite
 _TO_OUTPUT = np.diag([-1.0, -1.0, 1.0, 1.0, 2.0])
 
@@ -155,51 +156,36 @@ def _kasa_circle(yz: FloatArray) -> tuple[FloatArray, float]:
     return centre, float(np.sqrt(max(sol[2] + centre @ centre, 0.0)))
 
 
-def _cost(e: FloatArray, loss_scale: float | None) -> FloatArray:
-    if loss_scale is None:
-        return e * e
-    u = np.minimum((e / loss_scale) ** 2, 1.0)
-    return loss_scale**2 / 3.0 * (1.0 - (1.0 - u) ** 3)
-
-
-def _weights(e: FloatArray, loss_scale: float | None) -> FloatArray:
-    if loss_scale is None:
-        return np.ones_like(e)
-    u = (e / loss_scale) ** 2
-    return np.where(u < 1.0, (1.0 - u) ** 2, 0.0)
-
-
 def _solve(
     p: FloatArray,
     points: FloatArray,
     s2: float,
     prior: tuple[FloatArray, FloatArray],
-    loss_scale: float | None,
     max_iterations: int,
 ) -> tuple[FloatArray, float]:
-    """Levenberg–Marquardt (IRLS for the Tukey loss); returns p and its total cost."""
+    """Levenberg–Marquardt on Σe²/s² + Σ info·(p − mean)²; returns p and its cost."""
     mean, info = prior
 
     def total(q: FloatArray) -> float:
         e = _residuals(q, points)
-        return float(_cost(e, loss_scale).sum() / s2 + (info * (q - mean) ** 2).sum())
+        return float((e @ e) / s2 + (info * (q - mean) ** 2).sum())
 
     cost, lam = total(p), 1e-3
     for _ in range(max_iterations):
         e, J = _residuals_jacobian(p, points)
-        w = _weights(e, loss_scale) / s2
-        H = J.T @ (w[:, None] * J) + np.diag(info)
-        g = J.T @ (w * e) + info * (p - mean)
-        step_taken = False
-        while lam < 1e8:
+        H = J.T @ J / s2 + np.diag(info)
+        g = J.T @ e / s2 + info * (p - mean)
+        for _ in range(_MAX_DAMPING_TRIES):
             step = -np.linalg.solve(H + lam * np.diag(np.diag(H) + 1e-12), g)
-            new = p + step
-            new_cost = total(new)
+            new_cost = total(p + step)
             if np.isfinite(new_cost) and new_cost <= cost:
-                p, cost, lam, step_taken = new, new_cost, max(lam / 10.0, 1e-9), True
                 break
             lam *= 10.0
-        if not step_taken or np.max(np.abs(step)) < 1e-10:
+        else:
+            break  # no descent left: at the minimum to rounding
+        p, decrease, cost = p + step, cost - new_cost, new_cost
+        lam = max(lam / 10.0, 1e-9)
+        if decrease <= 1e-10 * max(cost, 1.0):
             break
     return p, cost
 
@@ -210,7 +196,7 @@ def fit_ring(
     tilt_prior_rad: ArrayLike = (0.0, 0.0),
     tilt_prior_sigma_rad: float = np.radians(5.0),
     init: RingFit | None = None,
-    loss_scale_m: float | None = None,
+    multistart: bool = True,
     max_iterations: int = 30,
 ) -> RingFit:
     """Fit the pipe cylinder to one ring's wall points (module docstring has the maths).
@@ -226,8 +212,9 @@ def fit_ring(
         Prior 1-σ of each tilt angle (> 0).
     init : RingFit, optional
         Start (e.g. the previous frame's fit); otherwise an algebraic circle.
-    loss_scale_m : float, optional
-        Tukey loss width c (m); None = least squares.
+    multistart : bool
+        Also start from the mirrored tilt of the first solution (the two
+        local minima of a near-centred ring) and keep the cheaper one.
     max_iterations : int
 
     Raises
@@ -251,27 +238,21 @@ def fit_ring(
         p0 = np.array([*(centre - x_bar * np.tan(mean[2:4])), *mean[2:4], radius])
     else:
         p0 = _params(init)
+    prior = (mean, info)
     e0 = _residuals(p0, points)
-    s2 = max(float(np.median(e0 * e0)), _S2_FLOOR)
-    best: tuple[float, FloatArray] | None = None
-    for start in (p0, _mirror(p0, x_bar, mean[2:4])):
-        p, _ = _solve(start, points, s2, (mean, info), loss_scale_m, max_iterations)
-        e = _residuals(p, points)
-        s2_p = max(float((_weights(e, loss_scale_m) * e * e).sum() / max(n - 5, 1)), _S2_FLOOR)
-        p, cost = _solve(p, points, s2_p, (mean, info), loss_scale_m, max_iterations)
-        if np.isfinite(cost) and (best is None or cost < best[0]):
-            best = (cost, p)
-    if best is None or not np.all(np.isfinite(best[1])):
+    p, _ = _solve(p0, points, max(float(e0 @ e0) / n, _S2_FLOOR), prior, max_iterations)
+    e = _residuals(p, points)
+    s2 = max(float(e @ e) / max(n - 5, 1), _S2_FLOOR)
+    p, cost = _solve(p, points, s2, prior, max_iterations)
+    if multistart:
+        q, cost_q = _solve(_mirror(p, x_bar, mean[2:4]), points, s2, prior, max_iterations)
+        if cost_q < cost:
+            p = q
+    if not np.all(np.isfinite(p)):
         raise EstimationError(f"ring fit: no finite solution from {n} points")
-    p = best[1]
     e, J = _residuals_jacobian(p, points)
-    w = _weights(e, loss_scale_m)
-    n_used = int((w > 0).sum())
-    if n_used < _MIN_POINTS:
-        raise EstimationError(f"ring fit: only {n_used} points inside the loss width")
-    rms2 = float((w * e * e).sum() / (n_used - 5))
-    H = J.T @ (w[:, None] * J) / max(rms2, _S2_FLOOR) + np.diag(info)
-    cov_p = np.linalg.inv(H)
+    rms2 = float(e @ e) / (n - 5)
+    cov_p = np.linalg.inv(J.T @ J / max(rms2, _S2_FLOOR) + np.diag(info))
     cov = _TO_OUTPUT @ cov_p @ _TO_OUTPUT.T
     return RingFit(
         offset_yz=-p[:2].copy(),
@@ -279,7 +260,7 @@ def fit_ring(
         diameter_m=float(2.0 * p[4]),
         covariance=0.5 * (cov + cov.T),
         rmse_m=float(np.sqrt(rms2)),
-        n_points=n_used,
+        n_points=n,
         ring_x_m=x_bar,
     )
 

@@ -95,7 +95,7 @@ def _point_offsets(arr: np.ndarray, t_ns: int, topic: str) -> tuple[NDArray[np.i
     for rmode, runit in readings:
         if is_float:
             ns = np.rint(raw.astype(np.float64) * (1e9 if runit == "s" else 1.0))
-            if raw.size and not np.isfinite(ns).all():
+            if raw.size and not (np.abs(ns) < 2.0**62).all():  # NaN or beyond int64
                 continue
             values = ns.astype(np.int64)
         else:

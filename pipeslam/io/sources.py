@@ -162,11 +162,11 @@ class LogSource:
             if (self.path / name).is_file()
         ]
 
+    def _stream(self, name: str, config: PipeslamConfig) -> Iterator[Message]:
+        role = self.ROLES[name]
+        for record in self._records(name, config):
+            yield Message(role, name, record)
+
     def messages(self, topics: Collection[str], config: PipeslamConfig) -> Iterator[Message]:
-        roles = self.ROLES
-        streams = [
-            (Message(roles[name], name, rec) for rec in self._records(name, config))
-            for name in logs.LOG_FILES
-            if name in topics
-        ]
+        streams = [self._stream(name, config) for name in logs.LOG_FILES if name in topics]
         yield from heapq.merge(*streams, key=lambda m: m.t_ns)

@@ -74,11 +74,43 @@ def _estimate_odometry(messages: Iterable[Message], config: PipeslamConfig) -> R
     )
 
 
-def _estimate_graph(messages: Iterable[Message], config: PipeslamConfig, mode: str, sensor: str) -> RunProducts:
+def _estimate_graph(
+    messages: Iterable[Message], config: PipeslamConfig, mode: str, sensor: str, realtime: bool = False
+) -> RunProducts:
+    """Feed the graph estimator; with ``realtime``, at the sensors' own pace.
+
+    In real-time replay a message is handed over no earlier than its stamp
+    (relative to the first) on the wall clock, as it would arrive on the
+    robot; each keyframe's latency is the wall time from the arrival of the
+    message that closed it to its pose estimate.
+    """
     slam = PipeSlam(config, mode, sensor)
+    latencies: list[float] = []
+    t0_msg: int | None = None
+    t0_wall = time.perf_counter()
     for msg in messages:
-        slam.feed(msg)
-    return slam.finish()
+        if realtime:
+            if t0_msg is None:
+                t0_msg, t0_wall = msg.t_ns, time.perf_counter()
+            due = t0_wall + (msg.t_ns - t0_msg) * 1e-9
+            wait = due - time.perf_counter()
+            if wait > 0:
+                time.sleep(wait)
+            if slam.feed(msg) is not None:  # latency counts any backlog: the message arrived at `due`
+                latencies.append(time.perf_counter() - due)
+        else:
+            slam.feed(msg)
+    products = slam.finish()
+    if realtime and latencies:
+        lat = np.asarray(latencies)
+        kept_up = bool(np.percentile(lat, 99) < 0.1 and lat[-min(len(lat), 20):].mean() < 0.5)
+        products.notes.append(
+            f"real-time replay: keyframe latency median {np.median(lat) * 1e3:.1f} ms, "
+            f"p99 {np.percentile(lat, 99) * 1e3:.1f} ms, max {lat.max() * 1e3:.1f} ms; "
+            f"{'kept up' if kept_up else 'fell behind'} with the sensors"
+        )
+        products.keyframe_update_s = lat
+    return products
 
 
 def estimate(
@@ -87,15 +119,21 @@ def estimate(
     *,
     method: Method = "pipeslam",
     mode: Literal["batch", "online"] = "batch",
+    realtime: bool = False,
 ) -> RunProducts:
-    """Run one method over a mission and return what it estimated."""
+    """Run one method over a mission and return what it estimated.
+
+    ``realtime`` replays the mission at sensor rate (``--mode online --realtime``).
+    """
     mission_path = resolve_mission_path(Path(mission))
     start = time.perf_counter()
     sensor = _sensor_of(mission_path, config)
     motion = {Role.IMU, Role.ENCODER}
     if method == "pipeslam" and sensor != "none":
         roles = motion | {Role.LIDAR if sensor == "lidar" else Role.RING}
-        products = _estimate_graph(_messages_with_progress(mission_path, config, roles), config, mode, sensor)
+        products = _estimate_graph(
+            _messages_with_progress(mission_path, config, roles), config, mode, sensor, realtime
+        )
     elif method in ("odometry", "pipeslam"):
         products = _estimate_odometry(_messages_with_progress(mission_path, config, motion), config)
         if method == "pipeslam":
@@ -115,12 +153,13 @@ def run_mission(
     *,
     method: Method = "pipeslam",
     mode: Literal["batch", "online"] = "batch",
+    realtime: bool = False,
 ) -> RunProducts:
     """Estimate, analyse and write every output of one run into ``out_dir``."""
     from pipeslam.outputs import write_outputs
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    products = estimate(mission, config, method=method, mode=mode)
+    products = estimate(mission, config, method=method, mode=mode, realtime=realtime)
     write_outputs(out_dir, products, config, mission=Path(mission))
     return products

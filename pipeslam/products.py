@@ -48,7 +48,9 @@ class RunProducts:
     ``point_sigma_m`` (N,) each point's predicted radial noise (or None);
     ``point_pose_index`` (N,) the trajectory index each point was seen from;
     ``weak_information`` (K, 6) per keyframe the eigenvalues of the front end's
-    registration information (ascending), where the method has them.
+    registration information (ascending), where the method has them;
+    ``keyframe_update_s`` (K,) the processing time of each keyframe (front end
+    and graph update), for the online mode's latency figures.
     """
 
     method: str
@@ -61,4 +63,5 @@ class RunProducts:
     pieces: list[PieceEstimate] = field(default_factory=list)
     weak_information: NDArray[np.float64] | None = None
     runtime_s: float = 0.0
+    keyframe_update_s: NDArray[np.float64] | None = None
     notes: list[str] = field(default_factory=list)

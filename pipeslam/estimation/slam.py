@@ -25,6 +25,7 @@ so deskew and keyframe poses never extrapolate.
 from __future__ import annotations
 
 import logging
+import time
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -109,6 +110,8 @@ class PipeSlam:
         self._T_pred: list[NDArray[np.float64]] = []
         self._last_fit: CylinderFit | None = None
         self._updates: list[PoseUpdate] = []
+        self._update_seconds: list[float] = []
+        self._work_start: float | None = None
         if sensor == "lidar":
             from pipeslam.frontend.lidar import LidarFrontend
 
@@ -150,6 +153,8 @@ class PipeSlam:
             if end > ready and not final:
                 return
             self._pending.popleft()
+            if self._work_start is None:
+                self._work_start = time.perf_counter()
             if isinstance(record, LidarScan):
                 kf = self._lidar.add_scan(record, self._dr.poses_at)
                 if kf is not None:
@@ -260,6 +265,9 @@ class PipeSlam:
         piece = self._pieces.current
         diameter = 2.0 * float(self._smoother.current().atVector(R(piece.index))[0]) if piece else None
         self._updates.append(PoseUpdate(t_ns, T_now, diameter, k))
+        if self._work_start is not None:
+            self._update_seconds.append(time.perf_counter() - self._work_start)
+            self._work_start = None
         self._pieces.remember(self._smoother.current())
 
     def _add_icp(self, factors, k, wall_base, T_rel, T_init):  # noqa: ANN001, ANN202
@@ -359,4 +367,12 @@ class PipeSlam:
             method="pipeslam", mode=self.mode, sensor=self.sensor,  # type: ignore[arg-type]
             trajectory=Trajectory(t, T, cov), points_map=np.vstack(points),
             point_sigma_m=point_sigma, point_pose_index=pose_index.astype(np.int64), pieces=pieces,
+            weak_information=self._weak_information(),
+            keyframe_update_s=np.asarray(self._update_seconds),
         )
+
+    def _weak_information(self) -> NDArray[np.float64] | None:
+        rows = [kf.info_eigenvalues for kf in self._keyframes]
+        if not any(r is not None for r in rows):
+            return None
+        return np.stack([r if r is not None else np.full(6, np.nan) for r in rows])

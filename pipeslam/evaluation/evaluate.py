@@ -43,13 +43,16 @@ def evaluate_run(
         :func:`~pipeslam.evaluation.trajectory.trajectory_errors`),
         ``diameter`` (:func:`~pipeslam.evaluation.diameter.diameter_errors`),
         ``anomalies`` (:func:`~pipeslam.evaluation.anomalies.match_anomalies`),
-        ``consistency`` (:func:`~pipeslam.evaluation.consistency.nees`, or
-        null without covariance.npz) and ``notes``.
+        ``consistency`` (:func:`~pipeslam.evaluation.consistency.nees`) and
+        ``notes``.  A section is null, with a note saying why, when the run
+        lacks what it needs (covariance.npz; report.json's ``diameter`` or
+        ``anomalies``).
 
     Raises
     ------
     InputError
-        Missing or malformed files (named in the message), no time overlap.
+        Missing trajectory.tum, report.json, truth.tum or truth.json; malformed
+        files or keys (named in the message); no time overlap.
     """
     run_dir, truth_dir = Path(run_dir), Path(truth_dir)
     truth_poses, truth = read_truth(truth_dir)
@@ -66,17 +69,26 @@ def evaluate_run(
             consistency = nees(est_with_cov, truth_poses, max_dt_s=max_dt_s)
         except InputError as err:
             raise InputError(f"{run_dir / 'covariance.npz'}: {err}") from err
-    anomalies = match_anomalies(report["anomalies"], truth["anomalies"], anomaly_tolerance_m)
-    if anomalies["ends"] is not None and anomalies["ends"]["count"]:
-        notes.append(
-            f"anomalies: {anomalies['ends']['count']} true 'end' kept out of recall "
-            "(the run reports no ends)"
-        )
+    anomalies = None
+    if report.get("anomalies") is None:
+        notes.append(f"anomalies: {run_dir / 'report.json'} has no 'anomalies', not scored")
+    else:
+        anomalies = match_anomalies(report["anomalies"], truth["anomalies"], anomaly_tolerance_m)
+        if anomalies["ends"] is not None and anomalies["ends"]["count"]:
+            notes.append(
+                f"anomalies: {anomalies['ends']['count']} true 'end' kept out of recall "
+                "(the run reports no ends)"
+            )
+    diameter = None
+    if (report.get("diameter") or {}).get("value_m") is None:
+        notes.append(f"diameter: {run_dir / 'report.json'} has no 'diameter.value_m', not scored")
+    else:
+        diameter = diameter_errors(report, truth)
     return {
         "run": str(run_dir),
         "truth": str(truth_dir),
         "trajectory": trajectory,
-        "diameter": diameter_errors(report, truth),
+        "diameter": diameter,
         "anomalies": anomalies,
         "consistency": consistency,
         "notes": notes,

@@ -40,15 +40,19 @@ def _require(path: Path) -> Path:
     return path
 
 
-def read_json(path: Path, required: dict[str, str]) -> dict[str, Any]:
-    """Load a JSON object; each ``required`` key must hold "a number", "a list" or "an object"."""
+def read_json(
+    path: Path, required: dict[str, str], optional: dict[str, str] | None = None
+) -> dict[str, Any]:
+    """Load a JSON object; each ``required`` key (and each ``optional`` key that is
+    present and not null) must hold "a number", "a list" or "an object"."""
     try:
         data = json.loads(_require(path).read_text())
     except (OSError, json.JSONDecodeError) as err:
         raise InputError(f"{path}: not readable JSON ({err})") from err
     if not isinstance(data, dict):
         raise InputError(f"{path}: expected a JSON object, got {type(data).__name__}")
-    for key, kind in required.items():
+    present = {k: v for k, v in (optional or {}).items() if data.get(k) is not None}
+    for key, kind in {**required, **present}.items():
         value = data.get(key)
         if not isinstance(value, _KINDS[kind]) or isinstance(value, bool):
             raise InputError(f"{path}: key '{key}' missing or not {kind}")
@@ -113,11 +117,14 @@ def read_run(run_dir: Path) -> tuple[Trajectory, Trajectory | None, dict[str, An
     """Estimated poses, the poses with covariances (None without covariance.npz), report.json."""
     run_dir = Path(run_dir)
     est = read_tum(_require(run_dir / "trajectory.tum"))
-    report = read_json(run_dir / "report.json", {"diameter": "an object", "anomalies": "a list"})
-    if not isinstance(report["diameter"].get("value_m"), int | float):
-        raise InputError(
-            f"{run_dir / 'report.json'}: key 'diameter.value_m' missing or not a number"
-        )
+    report = read_json(
+        run_dir / "report.json",
+        {},
+        {"diameter": "an object", "anomalies": "a list", "segments": "a list"},
+    )
+    value = (report.get("diameter") or {}).get("value_m")
+    if value is not None and not _is_number(value):
+        raise InputError(f"{run_dir / 'report.json'}: key 'diameter.value_m' is not a number")
     cov_path = run_dir / "covariance.npz"
     with_cov = read_covariances(cov_path, est) if cov_path.is_file() else None
     return est, with_cov, report

@@ -49,6 +49,22 @@ def test_missing_covariance_gives_null_consistency_with_a_note(folders: tuple[Pa
     assert any("covariance.npz not found" in n for n in res["notes"])
 
 
+def test_report_without_diameter_or_anomalies_scores_the_rest(
+    folders: tuple[Path, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    run, truth = folders
+    report = json.loads((run / "report.json").read_text())
+    del report["diameter"], report["anomalies"]
+    (run / "report.json").write_text(json.dumps(report))
+    res = evaluate_run(run, truth)
+    assert res["diameter"] is None and res["anomalies"] is None
+    assert res["trajectory"]["ape_unaligned"]["rmse_m"] == pytest.approx(0.0, abs=1e-6)
+    assert any("has no 'diameter.value_m'" in n for n in res["notes"])
+    assert any("has no 'anomalies'" in n for n in res["notes"])
+    assert main(["eval", str(run), "--truth", str(truth)]) == 0
+    assert "n/a (not in report.json)" in capsys.readouterr().out
+
+
 def test_bad_inputs_name_the_file(folders: tuple[Path, Path]) -> None:
     run, truth = folders
     np.savez(run / "covariance.npz", t=np.zeros(3), cov=np.zeros((3, 3, 3)))
@@ -63,7 +79,11 @@ def test_bad_inputs_name_the_file(folders: tuple[Path, Path]) -> None:
         evaluate_run(run, truth)
     (run / "covariance.npz").unlink()
     report = json.loads((run / "report.json").read_text())
-    del report["diameter"]
+    report["diameter"] = {"value_m": "0.3"}
+    (run / "report.json").write_text(json.dumps(report))
+    with pytest.raises(InputError, match=r"report\.json: key 'diameter\.value_m' is not a number"):
+        evaluate_run(run, truth)
+    report["diameter"] = [0.3]
     (run / "report.json").write_text(json.dumps(report))
     with pytest.raises(InputError, match=r"report\.json: key 'diameter' missing or not an object"):
         evaluate_run(run, truth)

@@ -115,7 +115,7 @@ def _cholesky(cov: FloatArray) -> FloatArray:
         raise InputError(f"covariance of pose {int(np.argmin(finite))} is not finite")
     sym = 0.5 * (cov + np.swapaxes(cov, -1, -2))
     try:
-        return np.linalg.cholesky(sym)
+        return np.asarray(np.linalg.cholesky(sym), dtype=float)
     except np.linalg.LinAlgError as err:
         bad = int(np.argmax(np.linalg.eigvalsh(sym).min(axis=1) <= 0))
         raise InputError(f"covariance of pose {bad} is not positive definite") from err

@@ -77,13 +77,16 @@ def piece_diameter_errors(
 def diameter_errors(report: Mapping[str, Any], truth: Mapping[str, Any]) -> dict[str, Any]:
     """Mission and per-piece diameter errors (reported − true, metres).
 
-    Returns ``value_m``, ``true_m``, ``error_m``, ``precision_2sigma_m``,
-    ``covered`` (truth inside value ± 2σ), ``pieces`` (see
+    Returns ``value_m``, ``true_m``, ``error_m``, ``precision_2sigma_m``
+    (report.json's, else twice its ``sigma_m``), ``covered`` (truth inside value ± 2σ), ``pieces`` (see
     :func:`piece_diameter_errors`) and ``pieces_rmse_m`` over the pieces
     that have an estimate.
     """
     value = float(report["diameter"]["value_m"])
-    two_sigma = report["diameter"].get("precision_2sigma_m")
+    reported = report["diameter"]
+    two_sigma = reported.get("precision_2sigma_m")
+    if two_sigma is None and reported.get("sigma_m") is not None:
+        two_sigma = 2.0 * reported["sigma_m"]
     two_sigma = None if two_sigma is None else float(two_sigma)
     true_d = float(truth["diameter_m"])
     pieces = piece_diameter_errors(report.get("segments") or [], truth.get("pieces") or [])

@@ -1,4 +1,23 @@
-"""Scoring one run folder against one truth folder: the content of ``eval.json``."""
+"""Scoring one run folder against one truth folder: the content of ``eval.json``.
+
+``eval.json`` (lengths in metres, angles in degrees where a key says ``_deg``)::
+
+    {"run": str, "truth": str,
+     "trajectory": {"matched_poses", "estimated_poses", "true_poses", "max_dt_s",
+                    "ape_unaligned": {"rmse_m", "mean_m", "max_m", "along_track_rmse_m",
+                                      "along_track_mean_m", "cross_track_rmse_m", "rotation_rmse_deg"},
+                    "ape_aligned": {... the same, "alignment", "T_align"},
+                    "rpe": {"delta", "delta_unit", "delta_m", "rmse_m", "mean_m", "pairs", ["note"]}},
+     "diameter": {"value_m", "true_m", "error_m", "precision_2sigma_m", "covered",
+                  "pieces_rmse_m", "pieces_covered_fraction", "pieces": [...]} | null,
+     "anomalies": {"precision", "recall", "f1", "tolerance_m", "true", "reported", "matched",
+                   "chainage_rmse_m", "clock_rmse_deg", "depth_rmse_m", "matches": [...],
+                   "missed": [...], "false": [...], "per_kind": {...}, "ends": {...} | null} | null,
+     "consistency": {"poses", "dof", "chi2_95",
+                     "unaligned": {"mean_nees", "ratio_to_dof", "median_nees", "fraction_within_95"},
+                     "aligned": {... the same, "alignment", "T_align"}} | null,
+     "notes": [str]}
+"""
 
 from __future__ import annotations
 

@@ -28,6 +28,9 @@ def test_mission_diameter_error_and_coverage() -> None:
     assert res["covered"] is False
     report["diameter"]["precision_2sigma_m"] = 0.004
     assert diameter_errors(report, doc)["covered"] is True
+    report["diameter"] = {"value_m": 0.303, "sigma_m": 0.0016}  # no 2σ key: twice sigma_m
+    assert diameter_errors(report, doc)["precision_2sigma_m"] == pytest.approx(0.0032)
+    assert diameter_errors(report, doc)["covered"] is True
 
 
 def test_piece_takes_the_overlap_weighted_segments() -> None:

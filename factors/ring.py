@@ -7,9 +7,10 @@ moves a point off the cylinder, so each point's distance sigma is
 
     σ_i = √(n_iᵀ Σ_i n_i),   n_i = R_base_axis · (0, q_iy, q_iz)/ρ_i,
 
-with ``q_i`` the point in the axis frame of the guessed ``T_base_axis`` (by
-default the axis runs along base x through the base origin, so
-``n_i = (0, p_iy, p_iz)/‖(p_iy, p_iz)‖``).  The error is then the cylinder
+with ``q_i`` the point in the axis frame of the guessed ``T_base_axis``
+(pass the current estimate ``X(k)⁻¹·A(j)``; the default, the axis along base x
+through the base origin, ``n_i = (0, p_iy, p_iz)/‖(p_iy, p_iz)‖``, is right only
+for a robot centred in the pipe).  The error is then the cylinder
 factor's ``e_i = √(q_iy² + q_iz²) − r`` (see :mod:`pipeslam.factors.cylinder`).
 The sigmas are fixed when the factor is built; rebuild it when the estimate of
 ``T_base_axis`` has moved by much more than the pipe's wall slope.

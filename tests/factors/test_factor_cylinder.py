@@ -85,3 +85,15 @@ def test_axis_measurement_leaves_no_free_residual() -> None:
         d = meas.rotation().matrix()[:, 0]
         assert abs(abs(d @ direction) / np.linalg.norm(direction) - 1.0) < 1e-12
         assert np.linalg.norm(np.cross(meas.translation() - point, d)) < 1e-9
+
+
+def test_radius_marginal_sigma_is_honest_over_seeds() -> None:
+    """z = (r̂ − r)/σ̂ over 16 independent missions has mean ≈ 0 and spread ≈ 1."""
+    z = []
+    for seed in range(100, 116):
+        p = make_problem(seed, n_poses=4, n_points=150)
+        result, marginals = solve_custom(p)
+        sigma_r = np.sqrt(marginals.marginalCovariance(R(0))[0, 0])
+        z.append((float(result.atVector(R(0))[0]) - p.radius) / sigma_r)
+    assert abs(np.mean(z)) < 3.0 / np.sqrt(len(z))
+    assert 0.5 < np.std(z) < 1.5

@@ -61,8 +61,8 @@ class Mission:
     def _select(self) -> tuple[dict[Role, str], dict[Role, list[str]], dict[str, Role]]:
         by_role: dict[Role, list[str]] = {}
         roles: dict[str, Role] = {}
-        for topic, msgtype, _ in self._topics:
-            role = self._role_of(msgtype, topic)
+        for topic, msgtype, count in self._topics:
+            role = self._role_of(msgtype, topic) if count > 0 else Role.UNUSED
             roles[topic] = role
             by_role.setdefault(role, []).append(topic)
         names = ", ".join(t for t, _, _ in self._topics) or "(none)"

@@ -35,6 +35,10 @@ __all__ = ["BagSource", "LogSource", "TopicEntry"]
 TopicEntry = tuple[str, str, int]
 
 
+def _one_line(err: BaseException) -> str:
+    return " ".join(str(err).split()) or type(err).__name__
+
+
 class BagSource:
     """A ROS 1 bag, or a ROS 2 bag folder / single ``.db3`` / ``.mcap`` file."""
 
@@ -46,7 +50,7 @@ class BagSource:
         except FileNotFoundError as err:
             raise InputError(f"{path}: no such file or folder") from err
         except Exception as err:  # rosbags raises its own error types and struct/OS errors
-            raise InputError(f"{path}: not a readable ROS bag ({err})") from err
+            raise InputError(f"{path}: not a readable ROS bag ({_one_line(err)})") from err
 
     def close(self) -> None:
         self._reader.close()
@@ -90,7 +94,7 @@ class BagSource:
             for conn, t, raw in self._reader.messages():
                 yield conn.topic, t, raw
         except Exception as err:
-            raise InputError(f"{self.path}: bag is damaged or truncated ({err})") from err
+            raise InputError(f"{self.path}: bag is damaged or truncated ({_one_line(err)})") from err
 
     def decode_one(self, topic: str, msgtype: str, raw: bytes, config: PipeslamConfig) -> Any:
         """The deserialised message (PointCloud2 → (scan, time note)) of one raw message."""
@@ -114,14 +118,14 @@ class BagSource:
             except StopIteration:
                 return
             except Exception as err:
-                raise InputError(f"{self.path}: bag is damaged or truncated ({err})") from err
+                raise InputError(f"{self.path}: bag is damaged or truncated ({_one_line(err)})") from err
             try:
                 record = decoders[conn.topic](raw)
             except InputError:
                 raise
             except Exception as err:
                 raise InputError(
-                    f"{conn.topic}: message does not deserialise as {conn.msgtype} ({err})"
+                    f"{conn.topic}: message does not deserialise as {conn.msgtype} ({_one_line(err)})"
                 ) from err
             yield Message(roles[conn.topic], conn.topic, record)
 

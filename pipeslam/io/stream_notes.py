@@ -73,7 +73,7 @@ def _bag_notes(
 
 
 def _log_info(
-    source: LogSource, topic: str, msgtype: str, count: int, config: PipeslamConfig
+    source: LogSource, topic: str, msgtype: str, count: int, role: Role, config: PipeslamConfig
 ) -> StreamInfo:
     start = end = None
     notes: list[str] = []
@@ -88,7 +88,7 @@ def _log_info(
             else:
                 notes = [f"{len(rec.radii_px)} image angles per frame"]  # type: ignore[union-attr]
         end = message.t_ns
-    return StreamInfo(topic, msgtype, count, LogSource.ROLES[topic], start, end, notes)
+    return StreamInfo(topic, msgtype, count, role, start, end, notes or ["no messages"])
 
 
 def describe_streams(
@@ -100,14 +100,16 @@ def describe_streams(
 ) -> list[StreamInfo]:
     """A :class:`StreamInfo` per topic, in topic order."""
     if isinstance(source, LogSource):
-        return [_log_info(source, t, m, n, config) for t, m, n in topics]
+        return [_log_info(source, t, m, n, roles[t], config) for t, m, n in topics]
     spans, first = _bag_spans(source)
     infos = []
     for topic, msgtype, count in topics:
         role = roles[topic]
         start, end = spans.get(topic, [None, None])
         notes: list[str] = []
-        if role is Role.UNUSED and role_of(msgtype) is not Role.UNUSED:
+        if count == 0:
+            notes.append("no messages")
+        elif role is Role.UNUSED and role_of(msgtype) is not Role.UNUSED:
             notes.append(f"not used: {role_of(msgtype).value}.topic selects another topic")
         if role in ambiguous:
             notes.append(

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -10,10 +10,14 @@ import pytest
 
 from pipeslam.cli.app import main
 from pipeslam.io import open_mission, write_mission
-from pipeslam.types import Role
+from pipeslam.types import EncoderSample, ImuSample, Message, Role
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "io"))
-from io_mission_factory import mission_messages  # noqa: E402
+
+def _messages(n: int) -> Iterator[Message]:
+    for k in range(n):
+        t = 1_000_000_000 + k * 10_000_000
+        yield Message(Role.IMU, "/imu", ImuSample(t, None, np.zeros(3), np.array([0, 0, 9.81])))
+        yield Message(Role.ENCODER, "/odom", EncoderSample(t + 1, 0.01 * k))
 
 
 def _row(out: str, topic: str) -> list[str]:
@@ -72,7 +76,7 @@ def _fails(argv: list[str], capsys: pytest.CaptureFixture[str], pattern: str) ->
 
 
 def test_info_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    good = write_mission(tmp_path / "m.bag", "ros1", mission_messages(4, 20))
+    good = write_mission(tmp_path / "m.bag", "ros1", _messages(2000))
     data = good.read_bytes()
     (tmp_path / "cut.bag").write_bytes(data[: len(data) // 3])
     _fails(["info", str(tmp_path / "cut.bag")], capsys, "cut.bag: not a readable ROS bag")

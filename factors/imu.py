@@ -6,7 +6,7 @@ Both are built-in GTSAM factors, so they cost no Python call when linearized:
   on ``X(k) = T_map_base``, with reference ``n = (0, 0, 1)`` (map z up along
   gravity) and the up direction ``b`` measured in the base frame.  Error (2,)
   rad: ``n.error(R_map_base · b)``, the tangent-plane difference of the two unit
-  vectors; yaw is left free.
+  vectors (norm ``sin`` of the tilt between them); yaw is left free.
 * Gyro: ``BetweenFactorPose3(X(i), X(j), Pose3(ΔR, t_fill))`` with sigmas
   ``σ_rot`` on rotation and :data:`FREE_SIGMA` on translation.  Pose3's Logmap
   has rotation part ``Log(ΔRᵀ R_iᵀ R_j)`` whatever the translation, so the

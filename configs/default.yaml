@@ -34,7 +34,7 @@ frontend:
     end_fraction: 0.05, max_correspondence_m: 0.05, robust_kernel_m: 0.02, max_iterations: 30,
     normal_radius_m: 0.05, local_map_keyframes: 5, local_map_voxel_m: 0.01}
   ring: {sigma_rc_px: 0.3, min_valid_points: 20, deviation_sigma: 4.0, deviation_min_m: 0.001,
-    history_frames: 5, tilt_prior_sigma_deg: 5.0, fit_max_iterations: 30}
+    history_frames: 5, tilt_prior_sigma_deg: 5.0, fit_ovality: false, fit_max_iterations: 30}
 estimator:
   keyframe_distance_m: 0.03
   keyframe_max_interval_s: 2.0

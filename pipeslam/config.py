@@ -159,6 +159,9 @@ class RingFrontendConfig(_Section):
     tilt_prior_sigma_deg: float = Field(
         5.0, gt=0.0, description="prior 1-sigma of the pipe axis tilt about the base x axis"
     )
+    fit_ovality: bool = Field(
+        False, description="fit the cos/sin 2phi ovality of each ring (leaves the tilt to its prior)"
+    )
     fit_max_iterations: int = Field(30, ge=1)
 
 

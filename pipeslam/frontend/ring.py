@@ -28,7 +28,8 @@ from numpy.typing import NDArray
 
 from pipeslam.config import PipeslamConfig
 from pipeslam.errors import ConfigError, EstimationError
-from pipeslam.frontend.ring_fit import RingFit, fit_ring, radial_residuals, robust_circle
+from pipeslam.frontend.ring_circle import robust_circle
+from pipeslam.frontend.ring_fit import RingFit, fit_ring, radial_residuals
 from pipeslam.frontend.ring_reflections import deviation_threshold, reject_reflections
 from pipeslam.frontend.ring_triangulation import (
     RingCalibration,
@@ -133,6 +134,7 @@ class RingFrontend:
             tilt_prior_rad=self._tilt_prior,
             tilt_prior_sigma_rad=self._tilt_sigma,
             init=init,
+            fit_ovality=self.settings.fit_ovality,
             multistart=multistart,
             max_iterations=self.settings.fit_max_iterations,
         )

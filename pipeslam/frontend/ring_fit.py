@@ -1,25 +1,37 @@
-"""Per-frame pipe fit of one laser ring: sensor offset, tilt and diameter.
+"""Per-frame pipe fit of one laser ring: sensor offset, tilt, diameter and ovality.
 
-The wall points Pᵢ of one ring (ring frame, m) lie on the pipe's cylinder.
-The pipe axis crosses the ring frame's x = 0 plane at A = (0, a_y, a_z) with
+The wall points Pᵢ of one ring (ring frame, m) lie on the pipe wall.  The
+pipe axis crosses the ring frame's x = 0 plane at A = (0, a_y, a_z) with
 direction d ∝ (1, tan τ_y, tan τ_z) (τ_y turns the axis towards +y, τ_z
-towards +z), and the radius is R.  The geometric residual of a point is its
-distance to the axis minus R (positive outward)::
+towards +z).  With wᵢ = qᵢ − (qᵢ·d̂)d̂, qᵢ = Pᵢ − A, the point's perpendicular
+from the axis and φᵢ = atan2(w_z, w_y) its angle about the axis, the wall is
+an elliptic cylinder to first order in its ovality::
 
-    eᵢ = ‖(Pᵢ − A) − ((Pᵢ − A)·d̂) d̂‖ − R
+    r(φ) = R + c·cos 2φ + s·sin 2φ,      eᵢ = ‖wᵢ‖ − r(φᵢ)   (+ outward)
 
-Five parameters p = (a_y, a_z, τ_y, τ_z, R) are found by Levenberg–Marquardt
-on Σ eᵢ²/s² + ‖(τ − τ̄)/σ_τ‖² (a Gaussian prior on the tilt, τ̄ from the
-caller, e.g. the mounting of the sensor).
-Because the ring lies on a cone, not in a plane, its points spread along x
-with the offset and the tilt, which makes the tilt observable from one ring;
-near a centred, untilted sensor that information vanishes and the prior
-dominates.  The covariance is ``(JᵀJ/s² + Λ_τ)⁻¹`` at the solution with
-``s² = Σ eᵢ²/(n − 5)``; it is reported for q = (offset_y, offset_z, τ_y,
-τ_z, D) with offset = −(a_y, a_z) (the sensor origin relative to the axis,
-measured in the ring frame's y, z at x = 0) and D = 2R.  The geometric
-residual is an exact point-to-surface distance, so R carries no algebraic
-bias; the mirror solution (τ → −τ) is tried as a second start.
+(``fit_ovality=False``, the default, fixes c = s = 0: the circular
+cylinder).  The parameters p = (a_y, a_z, τ_y, τ_z, R, c, s) minimise
+Σ eᵢ²/s² + ‖(τ − τ̄)/σ_τ‖² (a Gaussian prior on the tilt, τ̄ from the caller,
+e.g. the sensor's mounting) by Levenberg–Marquardt with the exact Jacobian.
+
+What one ring can tell: the ring lies on a cone, so with the sensor off the
+axis its points spread along x (X − X̄ ∝ −offset·cos(θ − θ_off)/tan α).  A
+tilt error δ then moves the residuals by ∝ δ·offset·cos θ·cos(θ − θ_δ)/tan α:
+a constant plus a cos 2θ term.  With a circular wall the cos 2θ term pins δ,
+which makes the tilt observable from one ring (well off-centre, weakly near
+the centre, where the prior dominates) and leaves R unbiased.  On an oval
+pipe the same term is the ovality: the circular fit then explains the
+ellipse by a wrong tilt, and D is biased low, by up to about D·ovality/2.
+With ``fit_ovality=True`` the cos 2θ term belongs to (c, s), the tilt is left
+to its prior, and R moves with the tilt error (first order in δ·offset):
+use it when the tilt is known (a tight prior from the trajectory).
+
+Covariance: ``(JᵀJ/s² + Λ_τ)⁻¹`` at the solution, ``s² = Σ eᵢ²/(n − k)``
+(k = 7 or 5 parameters), reported for q = (offset_y, offset_z, τ_y, τ_z, D)
+with offset = −(a_y, a_z) (the sensor origin relative to the axis, in the
+ring frame's y, z at x = 0) and D = 2R.  eᵢ is a geometric point-to-surface
+distance, so R carries no algebraic bias.  The mirrored tilt (τ → 2τ̄ − τ,
+axis kept at the ring's mean x) is tried as a second start.
 """
 
 from __future__ import annotations
@@ -30,16 +42,17 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pipeslam.errors import EstimationError
+from pipeslam.frontend.ring_circle import kasa_circle
 
-__all__ = ["RingFit", "fit_ring", "radial_residuals", "robust_circle"]
+__all__ = ["RingFit", "fit_ring", "radial_residuals"]
 
 FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
 
 _MIN_POINTS = 6
 _MAX_DAMPING_TRIES = 6
 _S2_FLOOR = 1e-18  # (1 nm)²: keeps a noiseless ring's normal equations finite
-_TO_OUTPUT = np.diag([-1.0, -1.0, 1.0, 1.0, 2.0])
+_TO_OUTPUT = np.diag([-1.0, -1.0, 1.0, 1.0, 2.0, 1.0, 1.0])
+_E_Y, _E_Z = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,9 +61,12 @@ class RingFit:
 
     ``offset_yz`` (2,) m: the sensor origin minus the axis crossing of x = 0
     (so ``−offset_yz`` is where the axis passes); ``tilt_rad`` (2,) (τ_y, τ_z)
-    of the axis direction ∝ (1, tan τ_y, tan τ_z); ``diameter_m`` 2R;
-    ``covariance`` (5, 5) of (offset_y, offset_z, τ_y, τ_z, D) in m, rad, m;
-    ``rmse_m`` = √(Σe²/(n − 5)); ``n_points`` used; ``ring_x_m`` mean x of them.
+    of the axis direction ∝ (1, tan τ_y, tan τ_z); ``diameter_m`` 2R, the mean
+    diameter of the section; ``covariance`` (5, 5) of (offset_y, offset_z,
+    τ_y, τ_z, D) in m, rad, m; ``ovality_cs_m`` (2,) the harmonic (c, s) of
+    r(φ) (zeros when not fitted); ``covariance_full`` (7, 7) with (c, s)
+    appended; ``rmse_m`` = √(Σe²/(n − k)); ``n_points`` used; ``ring_x_m``
+    their mean x.
     """
 
     offset_yz: FloatArray
@@ -60,11 +76,18 @@ class RingFit:
     rmse_m: float
     n_points: int
     ring_x_m: float
+    ovality_cs_m: FloatArray
+    covariance_full: FloatArray
 
     @property
     def sigma(self) -> FloatArray:
         """1-σ of (offset_y, offset_z, τ_y, τ_z, D)."""
         return np.sqrt(np.diag(self.covariance))
+
+    @property
+    def ovality(self) -> float:
+        """(D_max − D_min)/D_mean = 4·√(c² + s²)/D."""
+        return float(4.0 * np.hypot(*self.ovality_cs_m) / self.diameter_m)
 
     @property
     def axis_direction(self) -> FloatArray:
@@ -74,36 +97,63 @@ class RingFit:
 
 
 def _params(fit: RingFit) -> FloatArray:
-    return np.array([-fit.offset_yz[0], -fit.offset_yz[1], *fit.tilt_rad, 0.5 * fit.diameter_m])
+    return np.array(
+        [
+            -fit.offset_yz[0],
+            -fit.offset_yz[1],
+            *fit.tilt_rad,
+            0.5 * fit.diameter_m,
+            *fit.ovality_cs_m,
+        ]
+    )
 
 
-def _residuals_jacobian(p: FloatArray, points: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Residuals e (N,) and ∂e/∂p (N, 5) with ∂e/∂A = −n, ∂e/∂d̂ = −(q·d̂)n, ∂e/∂R = −1."""
-    tan_y, tan_z = np.tan(p[2]), np.tan(p[3])
-    d = np.array([1.0, tan_y, tan_z])
+def _geometry(
+    p: FloatArray, points: FloatArray
+) -> tuple[FloatArray, float, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """d̂ (3,), ‖d‖, q (N, 3), q·d̂ (N,), w (N, 3), φ (N,) of the axis in ``p``."""
+    d = np.array([1.0, np.tan(p[2]), np.tan(p[3])])
     norm_d = float(np.linalg.norm(d))
     d_hat = d / norm_d
     q = points - np.array([0.0, p[0], p[1]])
     s = q @ d_hat
     w = q - s[:, None] * d_hat
-    dist = np.linalg.norm(w, axis=1)
-    n = w / dist[:, None]
-    J = np.empty((points.shape[0], 5))
-    J[:, 0] = -n[:, 1]
-    J[:, 1] = -n[:, 2]
-    J[:, 2] = -s * n[:, 1] * (1.0 + tan_y**2) / norm_d
-    J[:, 3] = -s * n[:, 2] * (1.0 + tan_z**2) / norm_d
-    J[:, 4] = -1.0
-    return dist - p[4], J
+    phi = np.arctan2(w[:, 2], w[:, 1])
+    return d_hat, norm_d, q, s, w, phi
 
 
 def _residuals(p: FloatArray, points: FloatArray) -> FloatArray:
-    """Residuals e (N,): distance from the axis (A, d̂) minus R."""
-    d = np.array([1.0, np.tan(p[2]), np.tan(p[3])])
-    d_hat = d / np.linalg.norm(d)
-    q = points - np.array([0.0, p[0], p[1]])
-    w = q - (q @ d_hat)[:, None] * d_hat
-    return np.linalg.norm(w, axis=1) - p[4]
+    """e (N,): distance from the axis minus r(φ)."""
+    *_, w, phi = _geometry(p, points)
+    return np.linalg.norm(w, axis=1) - (p[4] + p[5] * np.cos(2 * phi) + p[6] * np.sin(2 * phi))
+
+
+def _residuals_jacobian(p: FloatArray, points: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """e (N,) and ∂e/∂p (N, 7).
+
+    ∂w/∂A = −(I − d̂d̂ᵀ), ∂w/∂d̂ = −((q·d̂)I + d̂qᵀ), ∂d̂/∂τ_y = (I − d̂d̂ᵀ)e_y·sec²τ_y/‖d‖;
+    ∂e = n·∂w − r′(φ)·∂φ with ∂φ = (w_y ∂w_z − w_z ∂w_y)/(w_y² + w_z²).
+    """
+    d_hat, norm_d, q, s, w, phi = _geometry(p, points)
+    rho = np.linalg.norm(w, axis=1)
+    n = w / rho[:, None]
+    perp_y, perp_z = _E_Y - d_hat[1] * d_hat, _E_Z - d_hat[2] * d_hat
+    k_y, k_z = (1.0 + np.tan(p[2]) ** 2) / norm_d, (1.0 + np.tan(p[3]) ** 2) / norm_d
+    dW = np.empty((points.shape[0], 4, 3))
+    dW[:, 0] = -perp_y
+    dW[:, 1] = -perp_z
+    dW[:, 2] = -k_y * (s[:, None] * perp_y + (q[:, 1] - d_hat[1] * s)[:, None] * d_hat)
+    dW[:, 3] = -k_z * (s[:, None] * perp_z + (q[:, 2] - d_hat[2] * s)[:, None] * d_hat)
+    d_rho = np.einsum("nkj,nj->nk", dW, n)
+    d_phi = (w[:, 1, None] * dW[:, :, 2] - w[:, 2, None] * dW[:, :, 1]) / (
+        w[:, 1] ** 2 + w[:, 2] ** 2
+    )[:, None]
+    cos2, sin2 = np.cos(2 * phi), np.sin(2 * phi)
+    dr_dphi = 2.0 * (p[6] * cos2 - p[5] * sin2)
+    J = np.empty((points.shape[0], 7))
+    J[:, :4] = d_rho - dr_dphi[:, None] * d_phi
+    J[:, 4], J[:, 5], J[:, 6] = -1.0, -cos2, -sin2
+    return rho - (p[4] + p[5] * cos2 + p[6] * sin2), J
 
 
 def radial_residuals(fit: RingFit, points_ring: ArrayLike) -> FloatArray:
@@ -111,79 +161,37 @@ def radial_residuals(fit: RingFit, points_ring: ArrayLike) -> FloatArray:
     return _residuals(_params(fit), np.asarray(points_ring, dtype=float))
 
 
-def robust_circle(
-    yz: ArrayLike, band_m: float, n_hypotheses: int = 64, seed: int = 0
-) -> tuple[FloatArray, float, BoolArray]:
-    """RANSAC circle through 2-D points (N, 2): centre (2,), radius, inliers (N,).
-
-    Circles through ``n_hypotheses`` seeded random triplets are scored by the
-    number of points within ``band_m`` of them; the best one's inliers are
-    refitted algebraically (Kåsa: y² + z² = 2c_y y + 2c_z z + k).
-    """
-    yz = np.asarray(yz, dtype=float)
-    n = yz.shape[0]
-    if n < 3:
-        raise EstimationError(f"ring fit: need at least 3 points for a circle, got {n}")
-    rng = np.random.default_rng(seed)
-    idx = rng.integers(0, n, size=(n_hypotheses, 3))  # repeated indices give det = 0: skipped
-    a, b, c = yz[idx[:, 0]], yz[idx[:, 1]], yz[idx[:, 2]]
-    sa, sb, sc = (a * a).sum(1), (b * b).sum(1), (c * c).sum(1)
-    det = 2.0 * (
-        a[:, 0] * (b[:, 1] - c[:, 1])
-        + b[:, 0] * (c[:, 1] - a[:, 1])
-        + c[:, 0] * (a[:, 1] - b[:, 1])
-    )
-    ok = np.abs(det) > 1e-12
-    det = np.where(ok, det, 1.0)
-    cy = (sa * (b[:, 1] - c[:, 1]) + sb * (c[:, 1] - a[:, 1]) + sc * (a[:, 1] - b[:, 1])) / det
-    cz = (sa * (c[:, 0] - b[:, 0]) + sb * (a[:, 0] - c[:, 0]) + sc * (b[:, 0] - a[:, 0])) / det
-    centres = np.stack([cy, cz], axis=1)
-    radii = np.linalg.norm(a - centres, axis=1)
-    dev = np.abs(np.linalg.norm(yz[None, :, :] - centres[:, None, :], axis=2) - radii[:, None])
-    score = np.where(ok, (dev < band_m).sum(axis=1), -1)
-    inliers = dev[int(np.argmax(score))] < band_m
-    if inliers.sum() < 3:
-        raise EstimationError("ring fit: no circle found among the ring points")
-    centre, radius = _kasa_circle(yz[inliers])
-    return centre, radius, inliers
-
-
-def _kasa_circle(yz: FloatArray) -> tuple[FloatArray, float]:
-    """Algebraic circle fit y² + z² = 2c_y y + 2c_z z + k → centre (2,), radius."""
-    A = np.column_stack([2.0 * yz, np.ones(yz.shape[0])])
-    sol, *_ = np.linalg.lstsq(A, (yz**2).sum(1), rcond=None)
-    centre = sol[:2]
-    return centre, float(np.sqrt(max(sol[2] + centre @ centre, 0.0)))
-
-
 def _solve(
     p: FloatArray,
     points: FloatArray,
     s2: float,
     prior: tuple[FloatArray, FloatArray],
+    active: NDArray[np.bool_],
     max_iterations: int,
 ) -> tuple[FloatArray, float]:
-    """Levenberg–Marquardt on Σe²/s² + Σ info·(p − mean)²; returns p and its cost."""
-    mean, info = prior
+    """Levenberg–Marquardt on Σe²/s² + Σ info·(p − mean)² over the ``active`` parameters."""
+    mean, info = prior[0][active], prior[1][active]
 
     def total(q: FloatArray) -> float:
         e = _residuals(q, points)
-        return float((e @ e) / s2 + (info * (q - mean) ** 2).sum())
+        return float((e @ e) / s2 + (info * (q[active] - mean) ** 2).sum())
 
     cost, lam = total(p), 1e-3
     for _ in range(max_iterations):
         e, J = _residuals_jacobian(p, points)
+        J = J[:, active]
         H = J.T @ J / s2 + np.diag(info)
-        g = J.T @ e / s2 + info * (p - mean)
+        g = J.T @ e / s2 + info * (p[active] - mean)
+        new = p.copy()
         for _ in range(_MAX_DAMPING_TRIES):
-            step = -np.linalg.solve(H + lam * np.diag(np.diag(H) + 1e-12), g)
-            new_cost = total(p + step)
+            new[active] = p[active] - np.linalg.solve(H + lam * np.diag(np.diag(H) + 1e-12), g)
+            new_cost = total(new)
             if np.isfinite(new_cost) and new_cost <= cost:
                 break
             lam *= 10.0
         else:
             break  # no descent left: at the minimum to rounding
-        p, decrease, cost = p + step, cost - new_cost, new_cost
+        p, decrease, cost = new, cost - new_cost, new_cost
         lam = max(lam / 10.0, 1e-9)
         if decrease <= 1e-10 * max(cost, 1.0):
             break
@@ -196,15 +204,16 @@ def fit_ring(
     tilt_prior_rad: ArrayLike = (0.0, 0.0),
     tilt_prior_sigma_rad: float = np.radians(5.0),
     init: RingFit | None = None,
+    fit_ovality: bool = False,
     multistart: bool = True,
     max_iterations: int = 30,
 ) -> RingFit:
-    """Fit the pipe cylinder to one ring's wall points (module docstring has the maths).
+    """Fit the pipe wall to one ring's wall points (module docstring has the maths).
 
     Parameters
     ----------
     points_ring : array-like, shape (N, 3)
-        Wall points in the ring frame (m), N ≥ 6.
+        Wall points in the ring frame (m); N ≥ 6, and N ≥ 9 with ovality.
     tilt_prior_rad : array-like, shape (2,)
         Prior mean τ̄ of (τ_y, τ_z), e.g. the pipe axis ≈ the base x axis seen
         through the sensor's mounting.
@@ -212,6 +221,9 @@ def fit_ring(
         Prior 1-σ of each tilt angle (> 0).
     init : RingFit, optional
         Start (e.g. the previous frame's fit); otherwise an algebraic circle.
+    fit_ovality : bool
+        Fit the cos 2φ / sin 2φ harmonic of the radius (else c = s = 0);
+        needs a tight tilt prior (module docstring).
     multistart : bool
         Also start from the mirrored tilt of the first solution (the two
         local minima of a near-centred ring) and keep the cheaper one.
@@ -226,42 +238,51 @@ def fit_ring(
     if points.ndim != 2 or points.shape[1] != 3:
         raise EstimationError(f"ring fit: points must have shape (N, 3), got {points.shape}")
     n = points.shape[0]
-    if n < _MIN_POINTS:
-        raise EstimationError(f"ring fit: need at least {_MIN_POINTS} points, got {n}")
-    mean = np.zeros(5)
+    k = 7 if fit_ovality else 5
+    if n < max(_MIN_POINTS, k + 2):
+        raise EstimationError(f"ring fit: need at least {max(_MIN_POINTS, k + 2)} points, got {n}")
+    active = np.arange(7) < k
+    mean, info = np.zeros(7), np.zeros(7)
     mean[2:4] = np.asarray(tilt_prior_rad, dtype=float)
-    info = np.zeros(5)
     info[2:4] = 1.0 / tilt_prior_sigma_rad**2
     x_bar = float(points[:, 0].mean())
     if init is None:
-        centre, radius = _kasa_circle(points[:, 1:])
-        p0 = np.array([*(centre - x_bar * np.tan(mean[2:4])), *mean[2:4], radius])
+        centre, radius = kasa_circle(points[:, 1:])
+        p0 = np.array([*(centre - x_bar * np.tan(mean[2:4])), *mean[2:4], radius, 0.0, 0.0])
     else:
         p0 = _params(init)
+        p0[~active] = 0.0
     prior = (mean, info)
     e0 = _residuals(p0, points)
-    p, _ = _solve(p0, points, max(float(e0 @ e0) / n, _S2_FLOOR), prior, max_iterations)
+    p, _ = _solve(p0, points, max(float(e0 @ e0) / n, _S2_FLOOR), prior, active, max_iterations)
     e = _residuals(p, points)
-    s2 = max(float(e @ e) / max(n - 5, 1), _S2_FLOOR)
-    p, cost = _solve(p, points, s2, prior, max_iterations)
+    s2 = max(float(e @ e) / (n - k), _S2_FLOOR)
+    p, cost = _solve(p, points, s2, prior, active, max_iterations)
     if multistart:
-        q, cost_q = _solve(_mirror(p, x_bar, mean[2:4]), points, s2, prior, max_iterations)
+        q, cost_q = _solve(_mirror(p, x_bar, mean[2:4]), points, s2, prior, active, max_iterations)
         if cost_q < cost:
             p = q
     if not np.all(np.isfinite(p)):
         raise EstimationError(f"ring fit: no finite solution from {n} points")
     e, J = _residuals_jacobian(p, points)
-    rms2 = float(e @ e) / (n - 5)
-    cov_p = np.linalg.inv(J.T @ J / max(rms2, _S2_FLOOR) + np.diag(info))
+    rms2 = float(e @ e) / (n - k)
+    cov_p = np.zeros((7, 7))
+    J = J[:, active]
+    cov_p[np.ix_(active, active)] = np.linalg.inv(
+        J.T @ J / max(rms2, _S2_FLOOR) + np.diag(info[active])
+    )
     cov = _TO_OUTPUT @ cov_p @ _TO_OUTPUT.T
+    cov = 0.5 * (cov + cov.T)
     return RingFit(
         offset_yz=-p[:2].copy(),
         tilt_rad=p[2:4].copy(),
         diameter_m=float(2.0 * p[4]),
-        covariance=0.5 * (cov + cov.T),
+        covariance=cov[:5, :5].copy(),
         rmse_m=float(np.sqrt(rms2)),
         n_points=n,
         ring_x_m=x_bar,
+        ovality_cs_m=p[5:7].copy(),
+        covariance_full=cov,
     )
 
 

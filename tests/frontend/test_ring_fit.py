@@ -8,7 +8,8 @@ from test_ring_sim import PIPE_RADIUS_M, cast_ring, ring_config
 
 from pipeslam.errors import EstimationError
 from pipeslam.frontend.ring import RingCalibration, fit_ring, triangulate
-from pipeslam.frontend.ring_fit import radial_residuals, robust_circle
+from pipeslam.frontend.ring_circle import robust_circle
+from pipeslam.frontend.ring_fit import radial_residuals
 
 THETA = np.linspace(0.0, 2.0 * np.pi, 360, endpoint=False)
 CALIB = RingCalibration.from_config(ring_config().ring)
@@ -76,7 +77,7 @@ def test_robust_circle_ignores_a_third_of_outliers() -> None:
 
 
 def test_too_few_points_is_an_estimation_error() -> None:
-    with pytest.raises(EstimationError, match=r"need at least 6 points, got 4"):
+    with pytest.raises(EstimationError, match=r"need at least 7 points, got 4"):
         fit_ring(np.ones((4, 3)))
     with pytest.raises(EstimationError, match=r"shape \(N, 3\), got \(5, 2\)"):
         fit_ring(np.ones((5, 2)))
@@ -87,14 +88,43 @@ def test_residual_jacobian_matches_central_differences() -> None:
 
     rng = np.random.default_rng(11)
     points = rng.normal(0.0, 0.05, (40, 3)) + np.array([0.05, 0.0, 0.0])
-    p = np.array([0.004, -0.002, 0.07, -0.05, 0.06])
+    p = np.array([0.004, -0.002, 0.07, -0.05, 0.06, 0.001, -0.0007])
     _, J = _residuals_jacobian(p, points)
     h = 1e-7
     numeric = np.stack(
         [
             (_residuals(p + h * e, points) - _residuals(p - h * e, points)) / (2 * h)
-            for e in np.eye(5)
+            for e in np.eye(7)
         ],
         axis=1,
     )
     np.testing.assert_allclose(J, numeric, rtol=1e-6, atol=1e-8)
+
+
+def _oval_ring(ovality: float, off: np.ndarray, tilt: np.ndarray, rng: np.random.Generator):
+    # r(φ) = R·(1 + ovality/2·cos 2(φ − φ_major)), φ taken as the image angle (the sensor is near the axis)
+    radius = PIPE_RADIUS_M * (1.0 + 0.5 * ovality * np.cos(2.0 * (THETA - 0.4)))
+    r_c, _ = cast_ring(THETA, radius, off, tilt)
+    points, _ = triangulate(r_c + rng.normal(0.0, SIGMA_RC_PX, THETA.size), THETA, CALIB)
+    return points
+
+
+def test_ovality_is_recovered_when_the_tilt_is_known() -> None:
+    rng = np.random.default_rng(13)
+    off, tilt = np.array([0.002, -0.001]), np.array([0.01, -0.02])
+    points = _oval_ring(0.02, off, tilt, rng)
+    fit = fit_ring(points, fit_ovality=True, tilt_prior_rad=tilt, tilt_prior_sigma_rad=1e-3)
+    assert fit.diameter_m == pytest.approx(2 * PIPE_RADIUS_M, abs=0.1e-3)
+    assert fit.ovality == pytest.approx(0.02, abs=0.002)
+    assert np.degrees(0.5 * np.arctan2(fit.ovality_cs_m[1], fit.ovality_cs_m[0])) == pytest.approx(
+        np.degrees(0.4), abs=3.0
+    )
+
+
+def test_the_circular_fit_of_an_oval_pipe_is_biased_low_as_documented() -> None:
+    rng = np.random.default_rng(14)
+    ovality = 0.02
+    points = _oval_ring(ovality, np.array([0.003, -0.002]), np.array([0.01, 0.02]), rng)
+    fit = fit_ring(points)
+    bias = fit.diameter_m - 2 * PIPE_RADIUS_M
+    assert -2 * PIPE_RADIUS_M * ovality / 2 * 1.2 < bias < -0.1e-3

@@ -43,7 +43,7 @@ from numpy.typing import ArrayLike
 
 from pipeslam.errors import InputError
 
-from ._common import FREE_SIGMA, Kernel, check_sigmas, pose_rt, robust_residual
+from ._common import FREE_SIGMA, Kernel, check_sigmas, robust_residual
 
 __all__ = [
     "AxisFit",
@@ -68,23 +68,37 @@ def cylinder_error(
 ) -> np.ndarray:
     """Point-to-cylinder distances (N,) m of ``points_base``; fills Jacobians (N,6), (N,6), (N,1)."""
     key_x, key_a, key_r = this.keys()
-    R_x, t_x = pose_rt(values, key_x)
-    R_a, t_a = pose_rt(values, key_a)
+    M_x = values.atPose3(key_x).matrix()
+    M_a = values.atPose3(key_a).matrix()
     radius = float(values.atVector(key_r)[0])
-    R_ax = R_a.T @ R_x
-    q = points_base @ R_ax.T + R_a.T @ (t_x - t_a)
-    rho = np.hypot(q[:, 1], q[:, 2])
-    psi, dpsi = robust_residual((rho - radius) / sigmas, kernel, kernel_width)
+    R_at = M_a[:3, :3].T
+    R_ax = R_at @ M_x[:3, :3]
+    q = points_base @ R_ax.T + R_at @ (M_x[:3, 3] - M_a[:3, 3])
+    rho = np.sqrt(q[:, 1] ** 2 + q[:, 2] ** 2)
+    u = (rho - radius) / sigmas
+    if kernel == "none":
+        psi, dpsi = u, None
+    else:
+        psi, dpsi = robust_residual(u, kernel, kernel_width)
     if jacobians is not None:
-        g = np.zeros_like(q)
+        n = q.shape[0]
+        g = np.zeros((n, 3))
         inv_rho = 1.0 / np.maximum(rho, _RHO_MIN)
         g[:, 1] = q[:, 1] * inv_rho
         g[:, 2] = q[:, 2] * inv_rho
-        h = g @ R_ax
-        scale = dpsi[:, None]
-        jacobians[0] = scale * np.hstack([np.cross(points_base, h), h])
-        jacobians[1] = scale * np.hstack([np.cross(g, q), -g])
-        jacobians[2] = -scale
+        J_x = np.empty((n, 6))
+        J_x[:, 3:] = g @ R_ax  # h_i, the wall normal in the base frame
+        J_x[:, :3] = np.cross(points_base, J_x[:, 3:])
+        J_a = np.zeros((n, 6))
+        J_a[:, 1] = g[:, 2] * q[:, 0]  # g × q, with g_x = 0 and g_y q_z = g_z q_y
+        J_a[:, 2] = -g[:, 1] * q[:, 0]
+        J_a[:, 3:] = -g
+        J_r = -np.ones((n, 1))
+        if dpsi is not None:
+            J_x *= dpsi[:, None]
+            J_a *= dpsi[:, None]
+            J_r *= dpsi[:, None]
+        jacobians[0], jacobians[1], jacobians[2] = J_x, J_a, J_r
     return sigmas * psi
 
 

@@ -1,4 +1,4 @@
-"""Bad inputs: each gives the right error with a one-line message naming the file, topic or key."""
+"""Reader cases beyond round trips: bad inputs (one-line errors naming file, topic or key), topic choice, camera refs."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from pipeslam.errors import ConfigError, InputError
 from pipeslam.io import find_mission_config, open_mission, resolve_mission_path, write_mission
 from pipeslam.io.records import imu_to_msg
 from pipeslam.io.rosmsgs import typestore_for
-from pipeslam.types import ImuSample, Role
+from pipeslam.types import ImageRef, ImuSample, Role
 
 STORE = typestore_for(2)
 
@@ -152,3 +152,37 @@ def test_simulate_folder_and_mission_config(tmp_path: Path) -> None:
     (tmp_path / "mission.yaml").write_text("encoder: [unclosed\n")
     with pytest.raises(ConfigError, match=r"mission\.yaml: not valid YAML"):
         find_mission_config(tmp_path / "mission")
+
+
+def test_camera_images_kept_by_reference(tmp_path: Path) -> None:
+    t = STORE.types
+    hdr = t["std_msgs/msg/Header"](
+        stamp=t["builtin_interfaces/msg/Time"](sec=1, nanosec=5), frame_id="cam"
+    )
+    image = t["sensor_msgs/msg/Image"](
+        header=hdr,
+        height=2,
+        width=3,
+        encoding="rgb8",
+        is_bigendian=0,
+        step=9,
+        data=np.zeros(18, np.uint8),
+    )
+    jpeg = t["sensor_msgs/msg/CompressedImage"](
+        header=hdr, format="jpeg", data=np.zeros(10, np.uint8)
+    )
+    bag = _raw_bag(
+        tmp_path / "b",
+        [
+            ("/cam/raw", "sensor_msgs/msg/Image", 1, image),
+            ("/cam/jpeg", "sensor_msgs/msg/CompressedImage", 2, jpeg),
+            ("/cam/raw", "sensor_msgs/msg/Image", 3, image),
+        ],
+    )
+    with open_mission(bag, load_config(overrides=["camera.topic=/cam/raw"])) as mission:
+        refs = [m.record for m in mission.messages({Role.CAMERA})]
+    assert refs == [ImageRef(1_000_000_005, "/cam/raw", i, "rgb8", 3, 2) for i in range(2)]
+    with open_mission(bag, load_config(overrides=["camera.topic=/cam/jpeg"])) as mission:
+        assert [m.record for m in mission.messages()] == [
+            ImageRef(1_000_000_005, "/cam/jpeg", 0, "jpeg")
+        ]

@@ -137,22 +137,23 @@ def _residuals_jacobian(p: FloatArray, points: FloatArray) -> tuple[FloatArray, 
     d_hat, norm_d, q, s, w, phi = _geometry(p, points)
     rho = np.linalg.norm(w, axis=1)
     n = w / rho[:, None]
-    perp_y, perp_z = _E_Y - d_hat[1] * d_hat, _E_Z - d_hat[2] * d_hat
     k_y, k_z = (1.0 + np.tan(p[2]) ** 2) / norm_d, (1.0 + np.tan(p[3]) ** 2) / norm_d
-    dW = np.empty((points.shape[0], 4, 3))
-    dW[:, 0] = -perp_y
-    dW[:, 1] = -perp_z
-    dW[:, 2] = -k_y * (s[:, None] * perp_y + (q[:, 1] - d_hat[1] * s)[:, None] * d_hat)
-    dW[:, 3] = -k_z * (s[:, None] * perp_z + (q[:, 2] - d_hat[2] * s)[:, None] * d_hat)
-    d_rho = np.einsum("nkj,nj->nk", dW, n)
-    d_phi = (w[:, 1, None] * dW[:, :, 2] - w[:, 2, None] * dW[:, :, 1]) / (
-        w[:, 1] ** 2 + w[:, 2] ** 2
-    )[:, None]
     cos2, sin2 = np.cos(2 * phi), np.sin(2 * phi)
-    dr_dphi = 2.0 * (p[6] * cos2 - p[5] * sin2)
     J = np.empty((points.shape[0], 7))
-    J[:, :4] = d_rho - dr_dphi[:, None] * d_phi
+    # n ⟂ d̂, so n·∂w reduces to −n_y, −n_z, −(q·d̂)·n_y·k_y, −(q·d̂)·n_z·k_z
+    J[:, 0], J[:, 1] = -n[:, 1], -n[:, 2]
+    J[:, 2], J[:, 3] = -s * n[:, 1] * k_y, -s * n[:, 2] * k_z
     J[:, 4], J[:, 5], J[:, 6] = -1.0, -cos2, -sin2
+    if p[5] != 0.0 or p[6] != 0.0:
+        perp_y, perp_z = _E_Y - d_hat[1] * d_hat, _E_Z - d_hat[2] * d_hat
+        dW = np.empty((points.shape[0], 4, 3))
+        dW[:, 0] = -perp_y
+        dW[:, 1] = -perp_z
+        dW[:, 2] = -k_y * (s[:, None] * perp_y + (q[:, 1] - d_hat[1] * s)[:, None] * d_hat)
+        dW[:, 3] = -k_z * (s[:, None] * perp_z + (q[:, 2] - d_hat[2] * s)[:, None] * d_hat)
+        rho_yz2 = w[:, 1] ** 2 + w[:, 2] ** 2
+        d_phi = (w[:, 1, None] * dW[:, :, 2] - w[:, 2, None] * dW[:, :, 1]) / rho_yz2[:, None]
+        J[:, :4] -= (2.0 * (p[6] * cos2 - p[5] * sin2))[:, None] * d_phi
     return rho - (p[4] + p[5] * cos2 + p[6] * sin2), J
 
 

@@ -218,6 +218,7 @@ class AnalysisConfig(_Section):
     grid_step_m: float = Field(0.02, gt=0.0, description="unrolled wall cell length")
     grid_clock_deg: float = Field(5.0, gt=0.0, le=90.0, description="unrolled wall cell width")
     reference_iterations: int = Field(2, ge=1, description="refits of the clean wall with anomalies masked")
+    reference_slices: int = Field(7, ge=1, description="running-median window of the clean wall (profile slices)")
     detect_depth_m: float = Field(0.003, gt=0.0, description="smallest anomaly depth reported")
     noise_factor: float = Field(5.0, gt=0.0, description="detection threshold in units of the grid noise")
     region_factor: float = Field(2.5, gt=0.0, description="region-growing threshold in grid noise units")

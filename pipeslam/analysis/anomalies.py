@@ -1,0 +1,275 @@
+"""Wall anomalies from the unrolled deviation grid (chainage × clock).
+
+Cells of the smoothed grid (see :mod:`pipeslam.analysis.deviation`) further
+than a low threshold from the clean wall are joined into connected components
+(8-connected, wrapping around the clock); a component is kept when its peak
+passes the detection threshold ``max(detect_depth_m, noise_factor · σ̂)``,
+σ̂ being the robust (1.4826·MAD) spread of all smoothed cells.  The low
+threshold is ``max(region_factor · σ̂, detect_depth_m / 2)``.
+
+Inward components (positive deviation) are classified as
+
+- ``end``: a ring of ≥ 300° at the far end of the data (a pipe end / cap);
+- ``deposit``: at least ``deposit_min_length_m`` long, centred within
+  ``deposit_clock_tolerance_deg`` of the invert (180°);
+- ``obstacle``: flat-topped — on the median-filtered grid, the mean over cells
+  above a quarter of the maximum is at least ``obstacle_fill_ratio`` of the
+  maximum (a box, a root, a stone);
+- ``dent``: otherwise (a smooth depression).
+
+Outward components (negative deviation, or holes in the data inside the
+surveyed span) are ``joint_gap`` when narrow along the axis
+(≤ ``joint_max_length_m``) and wide around (≥ ``joint_min_width_deg``), and
+``junction`` when at least ``junction_min_width_deg`` wide, at least
+``junction_min_length_m`` long and ``junction_min_depth_m`` deep or open.
+Depth is the mean of the cell medians over the component's top
+(smoothed value ≥ 95 % of the peak), for a dent the peak of a quadric fitted
+around its deepest point; position is the peak-weighted centroid (dents, obstacles) or the middle
+of the extent (the rest).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.ndimage import binary_dilation, label
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from pipeslam.analysis.deviation import WallGrid
+from pipeslam.config import AnalysisConfig
+
+__all__ = ["Anomaly", "detect_wall_anomalies", "label_wrapped", "robust_sigma"]
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+IntArray = NDArray[np.int64]
+
+
+@dataclass(frozen=True, slots=True)
+class Anomaly:
+    """One finding: kind, middle chainage (m), clock (deg), depth (m, + into the pipe), extent."""
+
+    kind: str
+    chainage_m: float
+    clock_deg: float
+    depth_m: float
+    length_m: float
+    width_deg: float
+    start_m: float
+    end_m: float
+    details: dict[str, float] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, object]:
+        """The report.json record (contract keys first)."""
+        return {
+            "kind": self.kind,
+            "chainage_m": self.chainage_m,
+            "clock_deg": self.clock_deg,
+            "depth_m": self.depth_m,
+            "length_m": self.length_m,
+            "width_deg": self.width_deg,
+            "start_m": self.start_m,
+            "end_m": self.end_m,
+            **self.details,
+        }
+
+
+def label_wrapped(mask: BoolArray) -> tuple[IntArray, int]:
+    """8-connected labels of a (S, C) mask whose columns wrap around (clock); 0 = background."""
+    lab, n = label(mask, structure=np.ones((3, 3), dtype=bool))
+    if n == 0:
+        return lab.astype(np.int64), 0
+    a, b = lab[:, 0], lab[:, -1]
+    pairs = [np.stack([a, b], 1), np.stack([a[:-1], b[1:]], 1), np.stack([a[1:], b[:-1]], 1)]
+    p = np.concatenate(pairs)
+    p = p[(p[:, 0] > 0) & (p[:, 1] > 0)]
+    graph = coo_matrix((np.ones(len(p)), (p[:, 0], p[:, 1])), shape=(n + 1, n + 1))
+    _, comp = connected_components(graph, directed=False)
+    remap = np.unique(comp[1:], return_inverse=True)[1] + 1
+    new = np.concatenate([[0], remap])
+    return new[lab].astype(np.int64), int(remap.max()) if len(remap) else 0
+
+
+def _circular_mean_deg(angles_deg: FloatArray, weights: FloatArray) -> float:
+    a = np.radians(angles_deg)
+    return float(
+        np.degrees(np.arctan2((weights * np.sin(a)).sum(), (weights * np.cos(a)).sum())) % 360.0
+    )
+
+
+def _wrap(a: FloatArray) -> FloatArray:
+    return (a + 180.0) % 360.0 - 180.0
+
+
+def robust_sigma(values: FloatArray) -> float:
+    """1.4826 × the median absolute deviation of the finite values (0 if none)."""
+    v = values[np.isfinite(values)]
+    return float(1.4826 * np.median(np.abs(v - np.median(v)))) if v.size else 0.0
+
+
+def _component(
+    grid: WallGrid, rows: IntArray, cols: IntArray, value: FloatArray, raw: FloatArray
+) -> dict[str, float]:
+    """Extent, peak, top depth and centroid of one component.
+
+    ``value`` is the smoothed grid and ``raw`` the cell medians at the
+    component's cells, signed so that positive is the side of interest.
+    """
+    clock = (cols + 0.5) * grid.clock_step_deg
+    peak = float(np.max(value))
+    w = np.clip(value, 0.0, None)
+    centre = _circular_mean_deg(clock, w + 1e-12)
+    rel = _wrap(clock - centre)
+    top = (value >= 0.95 * peak) & np.isfinite(raw)
+    half = value >= 0.5 * peak
+    s_cells = grid.s0_m + (rows + 0.5) * grid.step_m
+    return {
+        "start": grid.s0_m + rows.min() * grid.step_m,
+        "end": grid.s0_m + (rows.max() + 1) * grid.step_m,
+        "width": min(float(rel.max() - rel.min()) + grid.clock_step_deg, 360.0),
+        "peak": peak,
+        "top": float(np.mean(raw[top])) if np.any(top) else peak,
+        "quadric": _quadric_peak(rows, cols, value, raw, grid.deviation_m.shape[1]),
+        "s_peak": float(np.average(s_cells[half], weights=w[half] + 1e-12)),
+        "clock": _circular_mean_deg(clock[half], w[half] + 1e-12),
+        "clock_mid": (centre + 0.5 * (rel.max() + rel.min())) % 360.0,
+        "cells": float(len(rows)),
+    }
+
+
+def _quadric_peak(
+    rows: IntArray, cols: IntArray, value: FloatArray, raw: FloatArray, n_cols: int
+) -> float:
+    """Peak of a quadric z = c₀ + c₁x + c₂y + c₃x² + c₄y² + c₅xy fitted to the cell medians within ±3 cells of the smoothed maximum that are at least 70 % of it (NaN if ill-posed)."""
+    k = int(np.argmax(value))
+    x = (rows - rows[k]).astype(float)
+    y = ((cols - cols[k] + n_cols // 2) % n_cols - n_cols // 2).astype(float)
+    use = (np.abs(x) <= 3) & (np.abs(y) <= 3) & (value >= 0.7 * value[k]) & np.isfinite(raw)
+    if np.count_nonzero(use) < 9:
+        return float("nan")
+    x, y = x[use], y[use]
+    A = np.stack([np.ones_like(x), x, y, x**2, y**2, x * y], axis=1)
+    c, *_ = np.linalg.lstsq(A, raw[use], rcond=None)
+    H = np.array([[2 * c[3], c[5]], [c[5], 2 * c[4]]])
+    if np.linalg.det(H) <= 0 or H[0, 0] >= 0:
+        return float("nan")
+    xy = np.linalg.solve(H, -c[1:3])
+    if np.any(np.abs(xy) > 3):
+        return float("nan")
+    return float(c[0] + 0.5 * c[1:3] @ xy)
+
+
+def _fill(sharp: FloatArray) -> float:
+    """Mean over the cells above a quarter of the maximum, over the maximum (1 = flat top)."""
+    top = sharp.max()
+    return float(np.mean(sharp[sharp >= 0.25 * top]) / top) if top > 0 else 0.0
+
+
+def detect_wall_anomalies(
+    grid: WallGrid, cfg: AnalysisConfig
+) -> tuple[list[Anomaly], BoolArray, float]:
+    """Anomalies on the unrolled wall (see module docstring).
+
+    Returns the anomalies, the (S, C) mask of cells that belong to a reported
+    or outward component (dilated by one cell; for masking the reference
+    refit) and the noise estimate σ̂ (m).
+    """
+    g = grid.smoothed_m
+    sigma = robust_sigma(g)
+    seed = max(cfg.detect_depth_m, cfg.noise_factor * sigma)
+    low = max(cfg.region_factor * sigma, 0.5 * cfg.detect_depth_m)
+    occupied_rows = np.mean(grid.count > 0, axis=1) >= 0.5
+    rows_any = np.flatnonzero(occupied_rows)
+    inside = np.zeros(g.shape[0], dtype=bool)
+    if rows_any.size:
+        inside[rows_any[0] : rows_any[-1] + 1] = True
+    hole = inside[:, None] & (grid.support < 0.3)
+    data_end = grid.s0_m + (rows_any[-1] + 1) * grid.step_m if rows_any.size else grid.s0_m
+    found: list[Anomaly] = []
+    flagged = np.zeros(g.shape, dtype=bool)
+
+    inward = np.nan_to_num(g, nan=-np.inf) > low
+    lab, n = label_wrapped(inward)
+    for k in range(1, n + 1):
+        rows, cols = np.nonzero(lab == k)
+        c = _component(grid, rows, cols, g[rows, cols], grid.deviation_m[rows, cols])
+        c["fill"] = _fill(np.nan_to_num(grid.sharp_m[rows, cols]))
+        if c["peak"] < seed or c["cells"] < cfg.min_component_cells:
+            continue
+        flagged[rows, cols] = True
+        length = c["end"] - c["start"]
+        if c["width"] >= 300.0 and c["end"] >= data_end - 0.3:
+            kind, s_mid, clock = "end", c["start"], 0.0
+        elif (
+            length >= cfg.deposit_min_length_m
+            and abs(_wrap(np.array(c["clock_mid"] - 180.0))) <= cfg.deposit_clock_tolerance_deg
+        ):
+            kind, s_mid, clock = "deposit", 0.5 * (c["start"] + c["end"]), c["clock_mid"]
+        else:
+            kind = "obstacle" if c["fill"] >= cfg.obstacle_fill_ratio else "dent"
+            s_mid, clock = c["s_peak"], c["clock"]
+        depth = c["quadric"] if kind == "dent" and np.isfinite(c["quadric"]) else c["top"]
+        found.append(
+            Anomaly(
+                kind,
+                s_mid,
+                clock,
+                depth,
+                length,
+                c["width"],
+                c["start"],
+                c["end"],
+                {"peak_m": c["peak"], "fill_ratio": c["fill"]},
+            )
+        )
+
+    outward = (np.nan_to_num(g, nan=np.inf) < -low) | hole
+    lab, n = label_wrapped(outward)
+    depth_out = np.where(np.isfinite(g), -g, 1.0)
+    for k in range(1, n + 1):
+        rows, cols = np.nonzero(lab == k)
+        v = depth_out[rows, cols]
+        c = _component(grid, rows, cols, v, -grid.deviation_m[rows, cols])
+        if c["cells"] < cfg.min_component_cells:
+            continue
+        open_wall = bool(np.any(hole[rows, cols]))
+        finite = np.isfinite(g[rows, cols])
+        depth = -float(np.max(-g[rows, cols][finite])) if np.any(finite) else float("nan")
+        length = c["end"] - c["start"]
+        mid = 0.5 * (c["start"] + c["end"])
+        if (
+            length <= cfg.joint_max_length_m
+            and c["width"] >= cfg.joint_min_width_deg
+            and c["peak"] >= seed
+        ):
+            found.append(
+                Anomaly(
+                    "joint_gap", mid, c["clock"], depth, length, c["width"], c["start"], c["end"]
+                )
+            )
+        elif (
+            c["width"] >= cfg.junction_min_width_deg
+            and length >= cfg.junction_min_length_m
+            and (open_wall or c["peak"] >= cfg.junction_min_depth_m)
+        ):
+            found.append(
+                Anomaly(
+                    "junction",
+                    mid,
+                    c["clock_mid"],
+                    depth,
+                    length,
+                    c["width"],
+                    c["start"],
+                    c["end"],
+                    {"open": float(open_wall)},
+                )
+            )
+        elif c["peak"] < seed:
+            continue
+        flagged[rows, cols] = True
+    flagged = binary_dilation(flagged, structure=np.ones((3, 3), dtype=bool))
+    return sorted(found, key=lambda a: a.chainage_m), flagged, sigma

@@ -1,0 +1,224 @@
+"""The pipe's centreline from the map, and each map point's wall coordinates.
+
+The centreline is a polyline of stations every ``station_step_m`` with, per
+station, its chainage ``s`` (m), axis point ``c`` (map frame), unit tangent
+``t`` (direction of travel) and unit ``up`` (map z made ⟂ t; "right" is
+``t × up``).  It is found by iterating, starting from the trajectory (which
+runs parallel to the axis):
+
+1. give every map point its nearest station, chainage ``s = s_k + (p − c_k)·t_k``,
+   radial vector ``d = (p − c_k) − ((p − c_k)·t_k) t_k``;
+2. in slices of ``slice_m`` along ``s``, move the axis to the slice's wall
+   centroid (first round) or by the robust Fourier first harmonic ``(a₁, b₁)``
+   of ρ(θ) (later rounds, :mod:`pipeslam.analysis.harmonics`);
+3. take the running median of these shifts over ``smooth_slices`` slices
+   (a junction's branch or a defect in one slice does not move the axis),
+   smooth the slice centres (Savitzky–Golay, quadratic, so bends keep their
+   curvature) and resample them by arc length.  Slices with fewer than half
+   the median count of points (the ends of the data) are left out.
+
+Chainage 0 is the axis point nearest the first pose.  The clock angle of a
+point is ``θ = atan2(d·right, d·up)``: 0 at the top, 90° on the right looking
+along travel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.ndimage import median_filter
+from scipy.signal import savgol_filter
+from scipy.spatial import cKDTree
+
+from pipeslam.analysis.harmonics import fit_harmonics
+from pipeslam.errors import EstimationError, InputError
+
+__all__ = ["Centerline", "WallCoordinates", "build_centerline", "project_points"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+@dataclass(frozen=True, slots=True)
+class Centerline:
+    """Stations along the pipe axis (map frame); all arrays have M rows."""
+
+    chainage_m: FloatArray
+    points_map: FloatArray
+    tangent: FloatArray
+    up: FloatArray
+    radius_m: FloatArray
+
+    @property
+    def right(self) -> FloatArray:
+        """(M, 3) unit vectors ``t × up`` (3 o'clock looking along travel)."""
+        return np.cross(self.tangent, self.up)
+
+    def point_at(self, chainage_m: FloatArray) -> FloatArray:
+        """Axis points (K, 3) at chainages (K,), linear between stations."""
+        s = np.asarray(chainage_m, dtype=float)
+        return np.stack(
+            [np.interp(s, self.chainage_m, self.points_map[:, i]) for i in range(3)], axis=1
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class WallCoordinates:
+    """Each map point in pipe coordinates: chainage (m), clock (deg, [0, 360)), radius ρ (m), station."""
+
+    chainage_m: FloatArray
+    clock_deg: FloatArray
+    rho_m: FloatArray
+    station: IntArray
+
+
+def _frames(points: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Arc length, unit tangents and gravity-up vectors of a polyline (M, 3)."""
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    t = np.gradient(points, s, axis=0)
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    z = np.array([0.0, 0.0, 1.0])
+    up = z - (t @ z)[:, None] * t
+    norm = np.linalg.norm(up, axis=1)
+    vertical = norm < 1e-6
+    fallback = np.array([1.0, 0.0, 0.0]) - t[:, :1] * t
+    up = np.where(vertical[:, None], fallback, up)
+    up /= np.linalg.norm(up, axis=1, keepdims=True)
+    return s, t, up
+
+
+def _resample(points: FloatArray, step: float) -> FloatArray:
+    """Points every ``step`` m of arc length along a polyline (K, 3), ends kept."""
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    n = max(int(np.ceil(s[-1] / step)), 1) + 1
+    s_new = np.linspace(0.0, s[-1], n)
+    return np.stack([np.interp(s_new, s, points[:, i]) for i in range(3)], axis=1)
+
+
+def _make(points: FloatArray, radius: FloatArray | None = None) -> Centerline:
+    s, t, up = _frames(points)
+    r = np.full(len(s), np.nan) if radius is None else radius
+    return Centerline(chainage_m=s, points_map=points, tangent=t, up=up, radius_m=r)
+
+
+def project_points(centerline: Centerline, points_map: FloatArray) -> WallCoordinates:
+    """Chainage, clock angle and radial distance of points (N, 3) about the nearest station."""
+    _, k = cKDTree(centerline.points_map).query(points_map, workers=-1)
+    v = points_map - centerline.points_map[k]
+    t = centerline.tangent[k]
+    along = np.einsum("ij,ij->i", v, t)
+    d = v - along[:, None] * t
+    up_c = np.einsum("ij,ij->i", d, centerline.up[k])
+    right_c = np.einsum("ij,ij->i", d, centerline.right[k])
+    clock = np.degrees(np.arctan2(right_c, up_c)) % 360.0
+    return WallCoordinates(
+        chainage_m=centerline.chainage_m[k] + along,
+        clock_deg=clock,
+        rho_m=np.linalg.norm(d, axis=1),
+        station=k.astype(np.int64),
+    )
+
+
+def _initial_polyline(positions: FloatArray, points_map: FloatArray) -> FloatArray:
+    """The trajectory (duplicates dropped), or the points' principal axis if it barely moved."""
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(positions, axis=0), axis=1) > 1e-3])
+    path = positions[keep]
+    if len(path) >= 2 and np.linalg.norm(path[-1] - path[0]) > 0.05:
+        return path
+    centroid = points_map.mean(axis=0)
+    _, _, vt = np.linalg.svd(points_map - centroid, full_matrices=False)
+    axis = vt[0] if len(path) < 2 or vt[0] @ (path[-1] - path[0]) >= 0 else -vt[0]
+    return np.stack([centroid - 0.5 * axis, centroid + 0.5 * axis])
+
+
+def _extend(line: Centerline, points_map: FloatArray, step: float) -> FloatArray:
+    """Stations extended straight along the end tangents to cover every point's chainage."""
+    s = project_points(line, points_map).chainage_m
+    pts = line.points_map
+    before = max(line.chainage_m[0] - s.min(), 0.0)
+    after = max(s.max() - line.chainage_m[-1], 0.0)
+    head = pts[0] - np.arange(np.ceil(before / step), 0, -1)[:, None] * step * line.tangent[0]
+    tail = pts[-1] + np.arange(1, np.ceil(after / step) + 1)[:, None] * step * line.tangent[-1]
+    return np.concatenate([head, pts, tail])
+
+
+def build_centerline(
+    positions_map: FloatArray,
+    points_map: FloatArray,
+    *,
+    station_step_m: float = 0.05,
+    slice_m: float = 0.1,
+    smooth_slices: int = 5,
+    iterations: int = 4,
+    min_points: int = 30,
+) -> Centerline:
+    """Estimate the pipe axis from map points (N, 3), starting from base positions (K, 3).
+
+    See the module docstring for the method.  Raises :class:`InputError` for
+    bad shapes and :class:`EstimationError` if fewer than two slices hold
+    ``min_points`` wall points.
+    """
+    points_map = np.asarray(points_map, dtype=float)
+    positions_map = np.asarray(positions_map, dtype=float)
+    if points_map.ndim != 2 or points_map.shape[1] != 3 or len(points_map) < 2 * min_points:
+        raise InputError(
+            f"points_map must have shape (N>={2 * min_points}, 3), got {points_map.shape}"
+        )
+    if positions_map.ndim != 2 or positions_map.shape[1] != 3 or len(positions_map) == 0:
+        raise InputError(
+            f"trajectory positions must have shape (K>=1, 3), got {positions_map.shape}"
+        )
+    line = _make(_resample(_initial_polyline(positions_map, points_map), station_step_m))
+    line = _make(_extend(line, points_map, station_step_m))
+    for it in range(iterations):
+        wc = project_points(line, points_map)
+        s0 = wc.chainage_m.min()
+        n_slices = int(np.floor((wc.chainage_m.max() - s0) / slice_m)) + 1
+        idx = np.floor((wc.chainage_m - s0) / slice_m).astype(np.int64)
+        s_mid = s0 + (np.arange(n_slices) + 0.5) * slice_m
+        base = line.point_at(s_mid)
+        k = np.clip(np.searchsorted(line.chainage_m, s_mid), 0, len(line.chainage_m) - 1)
+        count = np.bincount(idx, minlength=n_slices)
+        right = np.cross(line.tangent[k], line.up[k])
+        if it == 0:
+            sums = np.stack(
+                [np.bincount(idx, weights=points_map[:, i], minlength=n_slices) for i in range(3)],
+                1,
+            )
+            shift = sums / np.maximum(count, 1)[:, None] - base
+            offset = np.stack(
+                [np.einsum("ij,ij->i", shift, line.up[k]), np.einsum("ij,ij->i", shift, right)], 1
+            )
+            radius = np.full(n_slices, np.nan)
+        else:
+            fit = fit_harmonics(
+                idx, n_slices, np.radians(wc.clock_deg), wc.rho_m, order=2, min_points=min_points
+            )
+            offset, radius = fit.coeffs[:, 1:3], fit.coeffs[:, 0]
+        good = (count >= max(min_points, 0.5 * np.median(count[count > 0]))) & np.isfinite(
+            offset[:, 0]
+        )
+        if np.count_nonzero(good) < 2:
+            raise EstimationError(
+                f"only {np.count_nonzero(good)} slices of {slice_m} m hold {min_points} map points; "
+                "cannot trace the pipe axis"
+            )
+        offset[good] = median_filter(offset[good], size=(smooth_slices, 1), mode="nearest")
+        centres = base + offset[:, :1] * line.up[k] + offset[:, 1:] * right
+        sg, cg = s_mid[good], centres[good]
+        if len(sg) >= smooth_slices:
+            cg = savgol_filter(cg, smooth_slices, 2, axis=0, mode="interp")
+        stations = _resample(cg, station_step_m)
+        s_new, _, _ = _frames(stations)
+        r_new = np.interp(s_new, sg - sg[0], radius[good]) if np.any(np.isfinite(radius)) else None
+        line = _make(stations, r_new)
+    first = project_points(line, positions_map[:1]).chainage_m[0]
+    return Centerline(
+        chainage_m=line.chainage_m - first,
+        points_map=line.points_map,
+        tangent=line.tangent,
+        up=line.up,
+        radius_m=line.radius_m,
+    )

@@ -1,0 +1,158 @@
+"""Batched robust Fourier fits of the wall radius ρ(θ) in slices along the pipe.
+
+In a slice across the pipe, the wall's radial distance from the (approximate)
+axis is modelled as a short Fourier series of the clock angle θ::
+
+    ρ(θ) = a₀ + Σ_{k=1..K} (a_k cos kθ + b_k sin kθ)
+
+``a₀`` is the mean radius, ``(a₁, b₁)`` the offset of the true centre from the
+provisional axis along (up, right), and ``(a₂, b₂)`` the ovality.  All slices
+are solved at once from per-slice normal equations accumulated with
+``np.bincount`` (no loop over points), re-weighted with Tukey's biweight
+(c = 4.685 × the slice's 1.4826·MAD scale).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["HarmonicFit", "design_matrix", "evaluate", "fit_harmonics", "group_median"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+
+_TUKEY_C = 4.685
+_MAD = 1.4826
+
+
+@dataclass(frozen=True, slots=True)
+class HarmonicFit:
+    """Per-slice Fourier coefficients with their precision.
+
+    ``coeffs`` (S, 2K+1) ordered ``[a₀, a₁, b₁, …, a_K, b_K]`` (m), NaN for a
+    slice that had too few points; ``cov`` (S, 2K+1, 2K+1) their covariance
+    ``σ₀² (AᵀWA)⁻¹`` (m²); ``scale`` (S,) the robust residual scale (m);
+    ``count`` (S,) points with non-zero weight; ``weights`` (N,) final weights.
+    """
+
+    coeffs: FloatArray
+    cov: FloatArray
+    scale: FloatArray
+    count: IntArray
+    weights: FloatArray
+
+
+def design_matrix(theta_rad: FloatArray, order: int) -> FloatArray:
+    """Columns ``[1, cos θ, sin θ, …, cos Kθ, sin Kθ]``; θ (N,) → (N, 2K+1)."""
+    cols = [np.ones_like(theta_rad)]
+    for k in range(1, order + 1):
+        cols += [np.cos(k * theta_rad), np.sin(k * theta_rad)]
+    return np.stack(cols, axis=1)
+
+
+def evaluate(coeffs: FloatArray, theta_rad: FloatArray) -> FloatArray:
+    """ρ(θ) of per-point coefficient rows: coeffs (N, 2K+1), θ (N,) → (N,)."""
+    order = (coeffs.shape[1] - 1) // 2
+    return np.einsum("ij,ij->i", design_matrix(theta_rad, order), coeffs)
+
+
+def group_median(values: FloatArray, groups: IntArray, n_groups: int) -> FloatArray:
+    """Median of ``values`` (N,) within each group id of ``groups`` (N,) in [0, n_groups); NaN if empty."""
+    out = np.full(n_groups, np.nan)
+    if values.size == 0:
+        return out
+    order = np.lexsort((values, groups))
+    v, g = values[order], groups[order]
+    counts = np.bincount(g, minlength=n_groups)
+    starts = np.cumsum(counts) - counts
+    has = counts > 0
+    lo = starts[has] + (counts[has] - 1) // 2
+    hi = starts[has] + counts[has] // 2
+    out[has] = 0.5 * (v[lo] + v[hi])
+    return out
+
+
+def fit_harmonics(
+    slice_index: IntArray,
+    n_slices: int,
+    theta_rad: FloatArray,
+    rho_m: FloatArray,
+    *,
+    order: int = 2,
+    mask: BoolArray | None = None,
+    min_points: int = 30,
+    iterations: int = 4,
+) -> HarmonicFit:
+    """Robust per-slice least squares of ρ(θ) (see module docstring).
+
+    Parameters
+    ----------
+    slice_index : (N,) int
+        Slice of each point, in [0, n_slices); points outside are ignored.
+    theta_rad, rho_m : (N,) float
+        Clock angle (rad, 0 = top, clockwise looking along travel) and radial distance (m).
+    order : int
+        Highest harmonic K.
+    mask : (N,) bool, optional
+        False excludes a point (e.g. a point flagged anomalous).
+    min_points : int
+        Slices with fewer weighted points get NaN coefficients.
+    iterations : int
+        Tukey re-weighting rounds after the first unweighted solve.
+    """
+    n_par = 2 * order + 1
+    valid = (slice_index >= 0) & (slice_index < n_slices) & np.isfinite(rho_m)
+    if mask is not None:
+        valid &= mask
+    idx = np.where(valid, slice_index, 0)
+    A = design_matrix(theta_rad, order)
+    w = valid.astype(float)
+    coeffs = np.full((n_slices, n_par), np.nan)
+    cov = np.full((n_slices, n_par, n_par), np.nan)
+    scale = np.full(n_slices, np.nan)
+    count = np.zeros(n_slices, dtype=np.int64)
+    iu, ju = np.triu_indices(n_par)
+    for it in range(iterations + 1):
+        N = np.zeros((n_slices, n_par, n_par))
+        sums = np.stack(
+            [
+                np.bincount(idx, weights=w * A[:, i] * A[:, j], minlength=n_slices)
+                for i, j in zip(iu, ju, strict=True)
+            ],
+            axis=1,
+        )
+        N[:, iu, ju] = sums
+        N[:, ju, iu] = sums
+        b = np.stack(
+            [
+                np.bincount(idx, weights=w * A[:, i] * rho_m, minlength=n_slices)
+                for i in range(n_par)
+            ],
+            axis=1,
+        )
+        count = np.bincount(idx, weights=(w > 0).astype(float), minlength=n_slices).astype(np.int64)
+        ok = count >= max(min_points, n_par + 1)
+        ok[ok] = np.linalg.cond(N[ok]) < 1e8
+        coeffs[:] = np.nan
+        if np.any(ok):
+            coeffs[ok] = np.linalg.solve(N[ok], b[ok][..., None])[..., 0]
+        resid = rho_m - np.einsum("ij,ij->i", A, np.nan_to_num(coeffs[idx]))
+        resid = np.where(valid & ok[idx], resid, np.nan)
+        scale = _MAD * group_median(np.abs(resid[valid]), idx[valid], n_slices)
+        if it == iterations:
+            w_sum = np.bincount(idx, weights=w, minlength=n_slices)
+            r2 = np.bincount(idx, weights=w * np.nan_to_num(resid) ** 2, minlength=n_slices)
+            dof = np.maximum(w_sum - n_par, 1.0)
+            s0 = r2 / dof
+            cov[:] = np.nan
+            if np.any(ok):
+                cov[ok] = np.linalg.inv(N[ok]) * s0[ok, None, None]
+            break
+        u = resid / (_TUKEY_C * np.maximum(scale[idx], 1e-6))
+        w = np.where(np.abs(u) < 1.0, (1.0 - u**2) ** 2, 0.0)
+        w = np.where(valid & np.isfinite(w), w, 0.0)
+    return HarmonicFit(coeffs=coeffs, cov=cov, scale=scale, count=count, weights=w)

@@ -1,0 +1,157 @@
+"""``analyze``: from an estimator's products to profile, deviations, anomalies and segments.
+
+The recipe:
+
+1. trace the centreline from the map (:mod:`~pipeslam.analysis.centerline`);
+2. give each map point its chainage, clock angle and radius ρ;
+3. fit the clean section per profile slice, compute each point's deviation,
+   unroll the wall and find anomalies; mask the anomalous cells and refit,
+   ``reference_iterations`` times (the reference is the running median of the
+   sections over ``reference_slices``; after the first, unmasked pass each
+   slice keeps its own centre) (:mod:`~pipeslam.analysis.deviation`,
+   :mod:`~pipeslam.analysis.anomalies`);
+4. bends from the centreline (:mod:`~pipeslam.analysis.bends`);
+5. the profile, segments, mission diameter and RMSE
+   (:mod:`~pipeslam.analysis.profile`, :mod:`~pipeslam.analysis.segments`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from pipeslam.analysis.anomalies import Anomaly, detect_wall_anomalies
+from pipeslam.analysis.bends import detect_bends
+from pipeslam.analysis.centerline import (
+    Centerline,
+    WallCoordinates,
+    build_centerline,
+    project_points,
+)
+from pipeslam.analysis.deviation import (
+    SliceSections,
+    WallGrid,
+    fit_sections,
+    reference_radius,
+    wall_grid,
+)
+from pipeslam.analysis.profile import Profile, compute_profile
+from pipeslam.analysis.segments import Segment, build_segments, mission_diameter
+from pipeslam.config import PipeslamConfig
+from pipeslam.errors import InputError
+from pipeslam.products import RunProducts
+
+__all__ = ["PipeAnalysis", "analyze"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(slots=True)
+class PipeAnalysis:
+    """Everything the report needs about the pipe.
+
+    ``coords`` and ``deviation_m`` / ``anomalous`` are per map point (N,);
+    ``deviation_m`` is ρ_ref − ρ (m, + into the pipe); ``noise_sigma_m`` is the
+    robust spread of the smoothed wall grid (the detection noise floor).
+    ``diameter_m`` / ``diameter_sigma_m`` are the mission's length-weighted
+    straight-segment diameter and its 1σ.
+    """
+
+    centerline: Centerline
+    coords: WallCoordinates
+    deviation_m: FloatArray
+    anomalous: NDArray[np.bool_]
+    sections: SliceSections
+    grid: WallGrid
+    profile: Profile
+    anomalies: list[Anomaly]
+    segments: list[Segment]
+    diameter_m: float
+    diameter_sigma_m: float
+    rmse_m: float
+    noise_sigma_m: float
+    notes: list[str] = field(default_factory=list)
+
+
+def _cell_of(
+    grid: WallGrid, chainage_m: FloatArray, clock_deg: FloatArray
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    n_s, n_c = grid.deviation_m.shape
+    i = np.clip(np.floor((chainage_m - grid.s0_m) / grid.step_m).astype(np.int64), 0, n_s - 1)
+    j = np.floor(clock_deg / grid.clock_step_deg).astype(np.int64) % n_c
+    return i, j
+
+
+def analyze(products: RunProducts, config: PipeslamConfig) -> PipeAnalysis:
+    """Profile, deviations, anomalies and segments of one run (see module docstring).
+
+    Raises :class:`InputError` if the products hold no usable map and
+    :class:`~pipeslam.errors.EstimationError` if the pipe axis cannot be traced.
+    """
+    cfg = config.analysis
+    pts = np.asarray(products.points_map, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise InputError(f"points_map must have shape (N, 3), got {pts.shape}")
+    if not np.all(np.isfinite(pts)):
+        raise InputError(
+            f"points_map holds {int((~np.isfinite(pts)).any(axis=1).sum())} non-finite points"
+        )
+    cl = build_centerline(
+        products.trajectory.positions,
+        pts,
+        station_step_m=cfg.station_step_m,
+        slice_m=cfg.centerline_slice_m,
+        smooth_slices=cfg.centerline_smooth_slices | 1,
+        iterations=cfg.centerline_iterations,
+        min_points=cfg.min_points_per_slice,
+    )
+    wc = project_points(cl, pts)
+    mask = np.ones(len(pts), dtype=bool)
+    for it in range(cfg.reference_iterations + 1):
+        sections = fit_sections(
+            wc.chainage_m,
+            wc.clock_deg,
+            wc.rho_m,
+            step_m=cfg.profile_step_m,
+            order=cfg.wall_harmonics,
+            mask=mask,
+            min_points=cfg.min_points_per_slice,
+            reference_slices=cfg.reference_slices,
+            local_centre=it > 0,
+        )
+        deviation = reference_radius(sections, wc.chainage_m, wc.clock_deg) - wc.rho_m
+        grid = wall_grid(
+            wc.chainage_m,
+            wc.clock_deg,
+            deviation,
+            step_m=cfg.grid_step_m,
+            clock_step_deg=cfg.grid_clock_deg,
+        )
+        wall, flagged, sigma = detect_wall_anomalies(grid, cfg)
+        i, j = _cell_of(grid, wc.chainage_m, wc.clock_deg)
+        mask = ~flagged[i, j]
+    bends = detect_bends(cl, cfg)
+    profile = compute_profile(sections, grid, flagged)
+    anomalies = sorted(wall + bends, key=lambda a: a.chainage_m)
+    segments, rmse, notes = build_segments(
+        products.pieces, anomalies, profile, cl, pts, wc.chainage_m, mask
+    )
+    diameter, diameter_sigma = mission_diameter(segments)
+    return PipeAnalysis(
+        centerline=cl,
+        coords=wc,
+        deviation_m=deviation,
+        anomalous=~mask,
+        sections=sections,
+        grid=grid,
+        profile=profile,
+        anomalies=anomalies,
+        segments=segments,
+        diameter_m=diameter,
+        diameter_sigma_m=diameter_sigma,
+        rmse_m=rmse,
+        noise_sigma_m=sigma,
+        notes=notes,
+    )

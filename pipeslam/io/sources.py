@@ -9,11 +9,13 @@ deserialise) become :class:`~pipeslam.errors.InputError` naming the path or topi
 from __future__ import annotations
 
 import heapq
+import itertools
+import struct
 from collections.abc import Callable, Collection, Iterator
 from pathlib import Path
 from typing import Any, ClassVar, Literal
 
-from rosbags.highlevel import AnyReader
+from rosbags.highlevel import AnyReader, AnyReaderError
 
 from pipeslam.config import PipeslamConfig
 from pipeslam.errors import InputError
@@ -35,6 +37,9 @@ __all__ = ["BagSource", "LogSource", "TopicEntry"]
 TopicEntry = tuple[str, str, int]
 
 
+_DECODE_ERRORS = (AnyReaderError, ValueError, IndexError, struct.error)
+
+
 def _one_line(err: BaseException) -> str:
     return " ".join(str(err).split()) or type(err).__name__
 
@@ -49,7 +54,7 @@ class BagSource:
             self._reader.open()
         except FileNotFoundError as err:
             raise InputError(f"{path}: no such file or folder") from err
-        except Exception as err:  # rosbags raises its own error types and struct/OS errors
+        except Exception as err:  # rosbags, sqlite3 and mcap raise many types on damaged files
             raise InputError(f"{path}: not a readable ROS bag ({_one_line(err)})") from err
 
     def close(self) -> None:
@@ -85,7 +90,7 @@ class BagSource:
             assert config.encoder.wheel_radius_m is not None  # checked when the stream was chosen
             joints = JointStateDistance(config.encoder.wheel_radius_m)
             return lambda raw: joints(deser(raw))
-        counter = iter(range(2**62))
+        counter = itertools.count()
         return lambda raw: image_ref_from_msg(deser(raw), topic, next(counter))
 
     def raw_pass(self) -> Iterator[tuple[str, int, bytes]]:
@@ -93,8 +98,10 @@ class BagSource:
         try:
             for conn, t, raw in self._reader.messages():
                 yield conn.topic, t, raw
-        except Exception as err:
-            raise InputError(f"{self.path}: bag is damaged or truncated ({_one_line(err)})") from err
+        except Exception as err:  # rosbags, sqlite3 and mcap raise many types on damaged files
+            raise InputError(
+                f"{self.path}: bag is damaged or truncated ({_one_line(err)})"
+            ) from err
 
     def decode_one(self, topic: str, msgtype: str, raw: bytes, config: PipeslamConfig) -> Any:
         """The deserialised message (PointCloud2 → (scan, time note)) of one raw message."""
@@ -106,6 +113,8 @@ class BagSource:
 
     def messages(self, topics: Collection[str], config: PipeslamConfig) -> Iterator[Message]:
         conns = [c for c in self._reader.connections if c.topic in topics]
+        if not conns:  # rosbags reads every connection when given none
+            return
         decoders = {}
         for conn in conns:
             if conn.topic not in decoders:
@@ -117,13 +126,13 @@ class BagSource:
                 conn, _, raw = next(stream)
             except StopIteration:
                 return
-            except Exception as err:
-                raise InputError(f"{self.path}: bag is damaged or truncated ({_one_line(err)})") from err
+            except Exception as err:  # rosbags, sqlite3 and mcap raise many types on damaged files
+                raise InputError(
+                    f"{self.path}: bag is damaged or truncated ({_one_line(err)})"
+                ) from err
             try:
                 record = decoders[conn.topic](raw)
-            except InputError:
-                raise
-            except Exception as err:
+            except _DECODE_ERRORS as err:
                 raise InputError(
                     f"{conn.topic}: message does not deserialise as {conn.msgtype} ({_one_line(err)})"
                 ) from err

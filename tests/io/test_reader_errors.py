@@ -89,6 +89,7 @@ def test_several_topics_of_one_role(tmp_path: Path) -> None:
             mission.messages({Role.IMU})
     with open_mission(bag, load_config(overrides=["imu.topic=/imu_b"])) as mission:
         assert [m.topic for m in mission.messages()] == ["/imu_b"]
+        assert list(mission.messages({Role.LIDAR})) == []  # no LiDAR stream: nothing, not everything
         assert {s.topic: s.role for s in mission.streams} == {
             "/imu_a": Role.UNUSED,
             "/imu_b": Role.IMU,

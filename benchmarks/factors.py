@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import time
 from collections.abc import Callable
+from functools import partial
 
 import gtsam
 import numpy as np
@@ -41,7 +42,9 @@ def _wall(rng: np.random.Generator, n: int) -> np.ndarray:
     return np.column_stack([rng.uniform(0.5, 3.0, n), 0.3 * np.cos(th), 0.3 * np.sin(th)])
 
 
-def _cases(rng: np.random.Generator, v: gtsam.Values) -> list[tuple[str, str, object]]:
+def _cases(
+    rng: np.random.Generator, v: gtsam.Values
+) -> list[tuple[str, str, gtsam.NonlinearFactor]]:
     sig3 = [0.005, 0.002, 0.002]
     dR = _pose(rng).rotation().matrix()
     fit = AxisFit(np.array([1.0, 0.05, 0.0]), np.array([1.0, 0.0, 0.0]), 0.3, 1e-3, 1e-3, 1e-4)
@@ -97,7 +100,7 @@ def main() -> None:
         v.insert(R(k), np.array([0.3]))
     print(f"{'factor':<26}{'kind':<10}{'µs/linearize':>14}")
     for name, kind, factor in _cases(rng, v):
-        us = _time_us(lambda f=factor: f.linearize(v), args.repeat)
+        us = _time_us(partial(factor.linearize, v), args.repeat)
         print(f"{name:<26}{kind:<10}{us:>14.1f}")
 
 

@@ -77,6 +77,7 @@ def with_kernel(
         return noise
     if not width > 0.0:
         raise ConfigError(f"robust kernel width must be > 0, got {width}")
+    est: gtsam.noiseModel.mEstimator.Base
     if kernel == "huber":
         est = gtsam.noiseModel.mEstimator.Huber.Create(width)
     elif kernel == "cauchy":

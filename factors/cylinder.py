@@ -17,7 +17,12 @@ minimiser biases the radius), each whitened by its own ``σ_i``.  With
     ∂e_i/∂φ_a = g_i × q_i,   ∂e_i/∂u_a = −g_i,   ∂e_i/∂r = −1.
 
 One vectorised ``CustomFactor`` per keyframe; an optional per-point robust
-kernel (:func:`pipeslam.factors._common.robust_residual`).  The axis frame's
+kernel (:func:`pipeslam.factors._common.robust_residual`: GTSAM's
+``noiseModel.Robust`` would weigh all N points by one weight).  With a kernel
+the point Hessian is ~N/σ² (1e7 and more), so Levenberg–Marquardt needs
+``setDiagonalDamping(True)`` (or a ``lambdaUpperBound`` far above 1e5) to
+recover from a far initial guess; a kernel reduces, not removes, the pull of
+points off the wall (deposits): exclude known anomalies before fitting.  The axis frame's
 roll about x and its origin's position along x are not seen by this factor:
 fix them with :func:`make_axis_gauge_factor` (or continuity factors).
 

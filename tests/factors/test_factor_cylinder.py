@@ -97,3 +97,33 @@ def test_radius_marginal_sigma_is_honest_over_seeds() -> None:
         z.append((float(result.atVector(R(0))[0]) - p.radius) / sigma_r)
     assert abs(np.mean(z)) < 3.0 / np.sqrt(len(z))
     assert 0.5 < np.std(z) < 1.5
+
+
+def _with_deposit(p, rng: np.random.Generator, fraction: float = 0.1) -> list[np.ndarray]:
+    """Replace a fraction of each keyframe's wall points by points 6 cm inside the wall."""
+    out = []
+    for T, pts in zip(p.poses, p.points_base, strict=True):
+        k = int(fraction * len(pts))
+        inner = wall_points_base(rng, p.T_map_axis, p.radius - 0.06, T, k, p.sigma_m)
+        out.append(np.vstack([inner, pts[k:]]))
+    return out
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_per_point_kernel_limits_the_pull_of_deposit_points(seed: int) -> None:
+    """From a fit-like initial radius, Cauchy/Huber per-point kernels cut the radius bias."""
+    p = make_problem(seed, initial_radius=0.31)
+    points = _with_deposit(p, np.random.default_rng(seed + 7))
+    params = gtsam.LevenbergMarquardtParams()
+    params.setDiagonalDamping(True)  # the point Hessian is ~1e7: plain λ·I damping stalls
+    params.setlambdaUpperBound(1e10)
+    bias = {}
+    for kernel in ("none", "huber", "cauchy"):
+        g = gtsam.NonlinearFactorGraph(p.base)
+        for k, pts in enumerate(points):
+            g.add(make_cylinder_factor(X(k), A(0), R(0), pts, p.sigma_m, kernel=kernel))
+        result = gtsam.LevenbergMarquardtOptimizer(g, p.initial, params).optimize()
+        bias[kernel] = abs(float(result.atVector(R(0))[0]) - p.radius)
+    assert bias["none"] > 3e-3  # ~10 % of points 6 cm in drag a plain fit by millimetres
+    assert bias["huber"] < 0.4 * bias["none"]
+    assert bias["cauchy"] < 0.15 * bias["none"]  # weight 1/(1 + (12σ/3σ)²) ≈ 0.06 remains

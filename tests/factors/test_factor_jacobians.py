@@ -80,6 +80,13 @@ BUILDERS = {
         AxisFit(np.array([1.0, 0.1, 0.0]), np.array([0, 0.05, 0]), 0.4, 0.01, 0.005, 0.002),
         v,
     )[0],
+    "radius_prior": lambda v: make_axis_fit_factors(
+        X(0),
+        A(0),
+        R(0),
+        AxisFit(np.array([1.0, 0.1, 0.0]), np.array([0, 0.05, 0]), 0.4, 0.01, 0.005, 0.002),
+        v,
+    )[1],
     "axis_gauge": lambda v: make_axis_gauge_factor(A(0), random_pose(np.random.default_rng(3))),
 }
 

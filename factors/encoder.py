@@ -56,8 +56,8 @@ def encoder_error(
     """Error ``R_iᵀ (t_j − t_i) − t_meas`` (3,) m of the encoder factor; fills Jacobians (3, 6)."""
     key_i, key_j = this.keys()
     R_i, t_i = pose_rt(values, key_i)
-    R_j, _ = pose_rt(values, key_j)
-    delta = R_i.T @ (values.atPose3(key_j).translation() - t_i)
+    R_j, t_j = pose_rt(values, key_j)
+    delta = R_i.T @ (t_j - t_i)
     if jacobians is not None:
         jacobians[0] = np.hstack([skew(delta), -np.eye(3)])
         jacobians[1] = np.hstack([np.zeros((3, 3)), R_i.T @ R_j])

@@ -8,8 +8,10 @@ deserialise) become :class:`~pipeslam.errors.InputError` naming the path or topi
 
 from __future__ import annotations
 
+import contextlib
 import heapq
 import itertools
+import sqlite3
 import struct
 from collections.abc import Callable, Collection, Iterator
 from pathlib import Path
@@ -93,15 +95,66 @@ class BagSource:
         counter = itertools.count()
         return lambda raw: image_ref_from_msg(deser(raw), topic, next(counter))
 
-    def raw_pass(self) -> Iterator[tuple[str, int, bytes]]:
-        """(topic, bag time ns, raw bytes) of every message, undecoded."""
+    def spans(self) -> dict[str, tuple[int, int]]:
+        """First and last bag time (ns) of each topic, read from indexes where the format has them.
+
+        ROS 1: the per-connection index; sqlite3: one SQL aggregate per file;
+        mcap: one pass over the messages without decoding them.
+        """
         try:
-            for conn, t, raw in self._reader.messages():
-                yield conn.topic, t, raw
+            if not self._reader.is2:
+                return self._spans_ros1()
+            dbs = [self.path] if self.path.suffix == ".db3" else sorted(self.path.glob("*.db3"))
+            if dbs:
+                return self._spans_sqlite(dbs)
+            spans: dict[str, tuple[int, int]] = {}
+            for conn, t, _ in self._reader.messages():
+                lo, hi = spans.get(conn.topic, (t, t))
+                spans[conn.topic] = (min(lo, t), max(hi, t))
+            return spans
         except Exception as err:  # rosbags, sqlite3 and mcap raise many types on damaged files
             raise InputError(
                 f"{self.path}: bag is damaged or truncated ({_one_line(err)})"
             ) from err
+
+    def _spans_ros1(self) -> dict[str, tuple[int, int]]:
+        spans: dict[str, tuple[int, int]] = {}
+        for conn in self._reader.connections:
+            owner: Any = conn.owner  # the rosbag1 Reader, with its per-connection index
+            entries = owner.indexes.get(conn.id, [])
+            if entries:
+                lo, hi = min(e.time for e in entries), max(e.time for e in entries)
+                old = spans.get(conn.topic, (lo, hi))
+                spans[conn.topic] = (min(old[0], lo), max(old[1], hi))
+        return spans
+
+    @staticmethod
+    def _spans_sqlite(dbs: list[Path]) -> dict[str, tuple[int, int]]:
+        spans: dict[str, tuple[int, int]] = {}
+        query = (
+            "SELECT topics.name, MIN(messages.timestamp), MAX(messages.timestamp) "
+            "FROM messages JOIN topics ON messages.topic_id = topics.id GROUP BY topics.name"
+        )
+        for db in dbs:
+            with contextlib.closing(sqlite3.connect(f"file:{db}?mode=ro", uri=True)) as conn:
+                for topic, lo, hi in conn.execute(query):
+                    old = spans.get(topic, (lo, hi))
+                    spans[topic] = (min(old[0], lo), max(old[1], hi))
+        return spans
+
+    def first_raw(self, topic: str) -> bytes | None:
+        """The raw bytes of the first message on ``topic`` (None when it has none)."""
+        conns = [c for c in self._reader.connections if c.topic == topic]
+        if not conns:
+            return None
+        try:
+            for _, _, raw in self._reader.messages(connections=conns):
+                return bytes(raw)
+        except Exception as err:  # rosbags, sqlite3 and mcap raise many types on damaged files
+            raise InputError(
+                f"{self.path}: bag is damaged or truncated ({_one_line(err)})"
+            ) from err
+        return None
 
     def decode_one(self, topic: str, msgtype: str, raw: bytes, config: PipeslamConfig) -> Any:
         """The deserialised message (PointCloud2 → (scan, time note)) of one raw message."""

@@ -1,8 +1,8 @@
 """What ``pipeslam info`` says about each stream: count, time span, role and notes.
 
-One pass over the recording without decoding (bag receive times; for a log
-folder the row times), then the first message of each used stream is decoded
-to say how it will be read (per-point time field, orientation present…).
+Time spans are bag receive times from the bag's indexes where it has them
+(a log folder: its row times); the first message of each used stream is
+decoded to say how it will be read (per-point time field, orientation present…).
 """
 
 from __future__ import annotations
@@ -16,19 +16,6 @@ from pipeslam.io.sources import BagSource, LogSource, TopicEntry
 from pipeslam.types import ImuSample, LidarScan, Role, StreamInfo
 
 __all__ = ["describe_streams"]
-
-
-def _bag_spans(source: BagSource) -> tuple[dict[str, list[int]], dict[str, bytes]]:
-    spans: dict[str, list[int]] = {}
-    first: dict[str, bytes] = {}
-    for topic, t, raw in source.raw_pass():
-        span = spans.get(topic)
-        if span is None:
-            spans[topic] = [t, t]
-            first[topic] = raw
-        else:
-            span[0], span[1] = min(span[0], t), max(span[1], t)
-    return spans, first
 
 
 def _lidar_notes(decoded: Any, msgtype: str) -> list[str]:
@@ -101,11 +88,11 @@ def describe_streams(
     """A :class:`StreamInfo` per topic, in topic order."""
     if isinstance(source, LogSource):
         return [_log_info(source, t, m, n, roles[t], config) for t, m, n in topics]
-    spans, first = _bag_spans(source)
+    spans = source.spans()
     infos = []
     for topic, msgtype, count in topics:
         role = roles[topic]
-        start, end = spans.get(topic, [None, None])
+        start, end = spans.get(topic, (None, None))
         notes: list[str] = []
         if count == 0:
             notes.append("no messages")
@@ -115,7 +102,8 @@ def describe_streams(
             notes.append(
                 f"one of {len(ambiguous[role])} {role.value} topics: set {role.value}.topic"
             )
-        if role is not Role.UNUSED and topic in first:
-            notes += _bag_notes(source, topic, msgtype, first[topic], config)
+        raw = source.first_raw(topic) if role is not Role.UNUSED and count else None
+        if raw is not None:
+            notes += _bag_notes(source, topic, msgtype, raw, config)
         infos.append(StreamInfo(topic, msgtype, count, role, start, end, notes))
     return infos

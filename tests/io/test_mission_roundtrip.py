@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from io_mission_factory import RING_N, mission_messages
+from io_mission_factory import RING_N, T0, mission_messages
 
 from pipeslam.config import load_config
 from pipeslam.io import open_mission, write_mission
@@ -65,6 +65,13 @@ def test_bag_round_trip(tmp_path: Path, fmt: str, lidar_msgtype: str) -> None:
             "/ring": Role.RING,
         }
         assert all(s.count == 5 for s in mission.streams)
+        # spans are bag times (= stamps here): first frame at T0 + offset, last 0.4 s later
+        for offset, topic in enumerate(["/lidar", "/imu", "/odom", "/ring"]):
+            assert (by_topic[topic].start_ns, by_topic[topic].end_ns) == (
+                T0 + offset,
+                T0 + offset + 400_000_000,
+            )
+            assert by_topic[topic].rate_hz == pytest.approx(10.0)
         it = mission.messages()
         assert isinstance(it, types.GeneratorType)
         got = list(it)

@@ -22,9 +22,11 @@ kernel (:func:`pipeslam.factors._common.robust_residual`: GTSAM's
 the point Hessian is ~N/σ² (1e7 and more), so Levenberg–Marquardt needs
 ``setDiagonalDamping(True)`` (or a ``lambdaUpperBound`` far above 1e5) to
 recover from a far initial guess; a kernel reduces, not removes, the pull of
-points off the wall (deposits): exclude known anomalies before fitting.  The axis frame's
-roll about x and its origin's position along x are not seen by this factor:
-fix them with :func:`make_axis_gauge_factor` (or continuity factors).
+points off the wall (deposits): exclude known anomalies before fitting.
+
+The axis frame's roll about x and its origin's position along x are seen by
+no factor here (nor by the joint factors): fix them with
+:func:`make_axis_gauge_factor`.
 
 The built-in formulation (:func:`make_axis_fit_factors`) uses a keyframe's
 local axis fit instead of its points: ``BetweenFactorPose3(X(k), A(j),

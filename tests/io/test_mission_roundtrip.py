@@ -108,3 +108,21 @@ def test_roles_filter_and_single_file(tmp_path: Path) -> None:
         got = list(mission.messages({Role.IMU, Role.RING}))
     assert [m.topic for m in got] == ["/imu", "/ring"] * 5
     assert all(len(m.record.radii_px) == RING_N for m in got if m.role is Role.RING)  # type: ignore[union-attr]
+
+
+@pytest.mark.parametrize("sentinel", [100.0, -1.0])
+def test_ring_sentinel_frames(tmp_path: Path, sentinel: float) -> None:
+    angles = np.arange(4) * (np.pi / 2)
+    frames = [
+        RingFrame(10, np.array([200.0, np.nan, 0.0, 210.25]), angles),
+        RingFrame(
+            20, np.full(4, np.nan), angles
+        ),  # no laser seen at all: a frame of NaN, not an error
+    ]
+    messages = [Message(Role.RING, "/ring", f) for f in frames]
+    path = write_mission(tmp_path / "m.bag", "ros1", messages, ring_invalid_value=sentinel)
+    config = load_config(overrides=[f"ring.invalid_value={sentinel}"])
+    with open_mission(path, config) as mission:
+        got = [m.record.radii_px for m in mission.messages()]  # type: ignore[union-attr]
+    np.testing.assert_array_equal(got[0], [200.0, np.nan, np.nan, 210.25])
+    assert np.isnan(got[1]).all() and got[1].shape == (4,)

@@ -2,7 +2,7 @@
 
 Run: ``.venv/bin/python benchmarks/factors.py [--repeat N]``.  Fixed seed; each
 factor is linearized ``repeat`` times at one random non-trivial point and the
-best of 5 rounds is reported (µs per ``factor.linearize(values)`` call).
+best of 20 rounds is reported (µs per ``factor.linearize(values)`` call).
 """
 
 from __future__ import annotations
@@ -78,9 +78,10 @@ def _cases(
     ]
 
 
-def _time_us(fn: Callable[[], object], repeat: int) -> float:
+def _time_us(fn: Callable[[], object], repeat: int, rounds: int = 20) -> float:
+    """Best over ``rounds`` of the mean time of ``repeat`` calls (robust to a busy machine)."""
     best = np.inf
-    for _ in range(5):
+    for _ in range(rounds):
         t0 = time.perf_counter()
         for _ in range(repeat):
             fn()
@@ -90,7 +91,7 @@ def _time_us(fn: Callable[[], object], repeat: int) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=2000)
+    parser.add_argument("--repeat", type=int, default=200)
     args = parser.parse_args()
     rng = np.random.default_rng(2024)
     v = gtsam.Values()

@@ -15,6 +15,7 @@ __all__ = [
     "Kernel",
     "as_pose3",
     "check_sigmas",
+    "cross_rows",
     "diagonal_noise",
     "pose_rt",
     "robust_residual",
@@ -45,6 +46,15 @@ def as_pose3(T: gtsam.Pose3 | ArrayLike, name: str) -> gtsam.Pose3:
     if M.shape != (4, 4):
         raise InputError(f"{name} must be a 4x4 transform, got shape {M.shape}")
     return gtsam.Pose3(M)
+
+
+def cross_rows(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Row-wise ``a × b`` of (N, 3) or (3,) arrays; ``np.cross`` costs ~50 µs a call here."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
 
 
 def check_sigmas(sigmas: ArrayLike, name: str, size: int) -> FloatArray:

@@ -39,7 +39,7 @@ import numpy as np
 from pipeslam.errors import EstimationError
 from pipeslam.geometry import skew
 
-from ._common import FREE_SIGMA, check_sigmas, pose_rt
+from ._common import FREE_SIGMA, check_sigmas, cross_rows, pose_rt
 
 __all__ = [
     "BendGeometry",
@@ -125,7 +125,7 @@ def bend_error(
     R_1, o_1 = pose_rt(values, key_1)
     R_2, o_2 = pose_rt(values, key_2)
     d_1, d_2 = R_1[:, 0], R_2[:, 0]
-    c = np.cross(d_1, d_2)
+    c = cross_rows(d_1, d_2)
     delta = o_2 - o_1
     m = np.sqrt(c @ c + eps**2)
     s = c @ delta

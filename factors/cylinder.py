@@ -50,7 +50,7 @@ from numpy.typing import ArrayLike
 
 from pipeslam.errors import InputError
 
-from ._common import FREE_SIGMA, Kernel, check_sigmas, robust_residual
+from ._common import FREE_SIGMA, Kernel, check_sigmas, cross_rows, robust_residual
 
 __all__ = [
     "AxisFit",
@@ -95,7 +95,7 @@ def cylinder_error(
         g[:, 2] = q[:, 2] * inv_rho
         J_x = np.empty((n, 6))
         J_x[:, 3:] = g @ R_ax  # h_i, the wall normal in the base frame
-        J_x[:, :3] = np.cross(points_base, J_x[:, 3:])
+        J_x[:, :3] = cross_rows(points_base, J_x[:, 3:])
         J_a = np.zeros((n, 6))
         J_a[:, 1] = g[:, 2] * q[:, 0]  # g × q, with g_x = 0 and g_y q_z = g_z q_y
         J_a[:, 2] = -g[:, 1] * q[:, 0]

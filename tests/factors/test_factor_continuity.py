@@ -142,3 +142,22 @@ def test_bend_geometry_rejects_parallel_and_overlapping_axes() -> None:
     A2 = gtsam.Pose3(gtsam.Rot3.Rz(0.5), np.array([1.0, 0.0, 0.0]))
     with pytest.raises(EstimationError, match="bend straights run past their apex"):
         bend_geometry(gtsam.Pose3(), A2, 3.0, 0.0)
+
+
+def test_bend_factor_makes_two_skew_axes_coplanar() -> None:
+    """Two 40° axes 3 cm out of plane, each weakly held: the bend factor closes the gap
+    and keeps the angle (the radius and angle are left free)."""
+    A1, A2 = _axes_with_offset(np.radians(40.0), 0.03, 8)
+    weak = gtsam.noiseModel.Diagonal.Sigmas(np.array([1e-3, 0.01, 0.01, 1e-3, 0.02, 0.02]))
+    g = gtsam.NonlinearFactorGraph()
+    g.add(gtsam.PriorFactorPose3(A(0), A1, weak))
+    g.add(gtsam.PriorFactorPose3(A(1), A2, weak))
+    g.add(make_bend_factor(A(0), A(1), 1e-4))
+    v = gtsam.Values()
+    v.insert(A(0), A1)
+    v.insert(A(1), A2)
+    result = gtsam.LevenbergMarquardtOptimizer(g, v).optimize()
+    B1, B2 = result.atPose3(A(0)), result.atPose3(A(1))
+    bend = bend_geometry(B1, B2, end1_axial_m=0.0, start2_axial_m=5.0)
+    assert bend.line_distance_m < 1e-3
+    assert np.degrees(bend.angle_rad) == pytest.approx(40.0, abs=0.5)

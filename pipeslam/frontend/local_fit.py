@@ -3,8 +3,10 @@
 The pipe axis and radius come from the shared robust cylinder fit
 (:func:`pipeslam.cylinder.fit_cylinder`) in the keyframe's base frame.  With
 ``e_i`` the signed radial residual (positive outside), ``s_i`` the axial
-coordinate along the fitted direction and ``b_i = max(k · max(σ_i, rmse),
-b_min)`` the wall band, the points are labelled
+coordinate along the fitted direction and ``b_i = max(k · c σ_i, b_min)`` the
+wall band (``σ_i`` the predicted radial noise, ``c = rmse / median σ_i`` over
+the fit's inliers, so the band follows the observed noise level), the points
+are labelled
 
 * ``WALL``        ``|e_i| ≤ b_i``: used for registration and fits;
 * ``BEYOND_END``  off the wall beyond (or within R/8 before) the far end of
@@ -132,8 +134,9 @@ def _opening_deg(s: FloatArray, clock: FloatArray, row_m: float, bin_deg: float 
 
     Wall points are binned by axial rows of ``row_m`` and clock bins; in rows with
     at least 5 points per bin on average a bin is missing below a fifth of the
-    row's mean.  A hole counts only when a later dense row is complete (so a
-    bend, where the wall ends on one side, is not an opening).
+    row's mean.  A hole counts only between two complete dense rows (so the
+    slanted edge of the field of view, or a bend where the wall ends on one
+    side, is not an opening).
     """
     n_bins = round(360.0 / bin_deg)
     rows = np.floor((s - s.min()) / row_m).astype(int)
@@ -143,11 +146,16 @@ def _opening_deg(s: FloatArray, clock: FloatArray, row_m: float, bin_deg: float 
     mean = grid.mean(axis=1)
     dense = mean >= 5.0
     hole = np.array([_longest_run(r < 0.2 * m) for r, m in zip(grid, mean, strict=True)]) * bin_deg
-    widest = 0.0
-    for i in np.flatnonzero(dense & (hole > 0)):
-        if np.any(dense[i + 1 :] & (hole[i + 1 :] == 0)):
-            widest = max(widest, float(hole[i]))
-    return widest
+    complete = np.flatnonzero(dense & (hole == 0))
+    if complete.size < 2:
+        return 0.0
+    between = (
+        dense
+        & (hole > 0)
+        & (np.arange(len(hole)) > complete[0])
+        & (np.arange(len(hole)) < complete[-1])
+    )
+    return float(hole[between].max()) if between.any() else 0.0
 
 
 def _second_fit(points: FloatArray, radius_m: float, min_points: int) -> CylinderFit | None:
@@ -186,7 +194,10 @@ def fit_local_pipe(
     d, R = fit.direction, fit.radius_m
     e = cylinder_residuals(points_base, fit.point, d, R)
     s = (points_base - fit.point) @ d
-    sig = np.full(n, fit.rmse_m) if point_sigma_m is None else np.maximum(point_sigma_m, fit.rmse_m)
+    if point_sigma_m is None:
+        sig = np.full(n, fit.rmse_m)
+    else:  # the predicted noise pattern, scaled to the residual level the fit found
+        sig = point_sigma_m * (fit.rmse_m / float(np.median(point_sigma_m[fit.inliers])))
     band = np.maximum(config.wall_band_sigma * sig, config.wall_band_min_m)
     wall = np.abs(e) <= band
     if wall.sum() < config.fit_min_points:

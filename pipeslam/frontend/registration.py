@@ -75,11 +75,36 @@ def _check_points(points: NDArray, name: str) -> FloatArray:
     return arr
 
 
-def estimate_normals(points: NDArray, radius_m: float, max_nn: int = 50) -> FloatArray:
-    """Unit surface normals (N, 3) from the local covariance of neighbours within ``radius_m``."""
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(_check_points(points, "points")))
-    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=radius_m, max_nn=max_nn))
-    return np.asarray(pcd.normals)
+def estimate_normals(
+    points: NDArray,
+    radius_m: float,
+    max_nn: int = 30,
+    *,
+    min_neighbors: int = 8,
+    min_spread: float = 0.1,
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Unit surface normals (N, 3) from the covariance of up to ``max_nn`` neighbours within ``radius_m``.
+
+    The normal is the eigenvector of the smallest eigenvalue ``λ₃`` of the
+    neighbourhood covariance (``λ₁ ≥ λ₂ ≥ λ₃``).  ``valid`` (N,) is False where
+    the normal is ill-posed: fewer than ``min_neighbors`` neighbours, or a
+    line-like neighbourhood (``λ₂ < min_spread · λ₁``, as on the sparse far wall
+    of a pipe, where the fitted plane may tilt by tens of degrees).  Such
+    normals would add information along the pipe's axis that the wall does
+    not hold, so :func:`register` leaves those target points out.
+    """
+    points = _check_points(points, "points")
+    dist, idx = cKDTree(points).query(points, k=max_nn, distance_upper_bound=radius_m)
+    found = np.isfinite(dist)
+    count = found.sum(axis=1)
+    weight = found[..., None].astype(float)
+    neighbours = points[np.where(found, idx, 0)]
+    mean = (neighbours * weight).sum(axis=1) / np.maximum(count, 1)[:, None]
+    centred = (neighbours - mean[:, None]) * weight
+    cov = np.einsum("nki,nkj->nij", centred, centred) / np.maximum(count, 1)[:, None, None]
+    eigenvalues, eigenvectors = np.linalg.eigh(cov)  # ascending: λ₃, λ₂, λ₁
+    valid = (count >= min_neighbors) & (eigenvalues[:, 1] >= min_spread * eigenvalues[:, 2])
+    return eigenvectors[:, :, 0], valid
 
 
 def register(
@@ -103,7 +128,8 @@ def register(
         The prediction (encoder + IMU) the iteration starts from.
     normals_target : array-like, shape (M, 3), optional
         Target normals; estimated within ``normal_radius_m`` (default
-        ``2 · max_correspondence_m``) when not given.
+        ``2 · max_correspondence_m``) when not given, and then target points
+        whose normal is ill-posed are left out (:func:`estimate_normals`).
     max_correspondence_m, robust_kernel_m, max_iterations
         Nearest-neighbour gate, Tukey kernel width, iteration cap.
 
@@ -120,7 +146,14 @@ def register(
     if T_init.shape != (4, 4):
         raise InputError(f"T_target_source_init: expected shape (4, 4), got {T_init.shape}")
     if normals_target is None:
-        normals = estimate_normals(tgt, normal_radius_m or 2.0 * max_correspondence_m)
+        radius = normal_radius_m or 2.0 * max_correspondence_m
+        normals, valid = estimate_normals(tgt, radius)
+        if valid.sum() < 7:
+            raise EstimationError(
+                f"registration: only {int(valid.sum())} of {len(tgt)} target points have a "
+                f"well-posed normal within {radius} m"
+            )
+        tgt, normals = tgt[valid], normals[valid]
     else:
         normals = _check_points(normals_target, "normals_target")
         if normals.shape != tgt.shape:
@@ -199,7 +232,7 @@ def register_coarse_to_fine(
     T_target_source_init: NDArray,
     *,
     voxels_m: Sequence[float],
-    correspondence_factor: float = 3.0,
+    correspondence_factor: float = 2.0,
     kernel_factor: float = 1.5,
     max_iterations: int = 30,
 ) -> Registration:

@@ -119,7 +119,7 @@ def test_three_planes_recover_a_known_pose_and_noise():
         max_correspondence_m=0.1,
         robust_kernel_m=0.05,
         max_iterations=50,
-        normal_radius_m=0.05,
+        normal_radius_m=0.15,
     )
     err = invert(T) @ reg.T_target_source
     assert np.linalg.norm(err[:3, 3]) < 5e-4
@@ -144,10 +144,19 @@ def test_register_rejects_bad_shapes_and_empty_overlap():
         register(
             pts, pts, np.eye(3), max_correspondence_m=0.1, robust_kernel_m=0.05, max_iterations=5
         )
-    with pytest.raises(EstimationError, match="correspondences within"):
+    with pytest.raises(
+        EstimationError, match=r"target points have a well-posed normal within 0\.2 m"
+    ):
         register(
-            pts + 100.0,
-            pts,
+            pts, pts, np.eye(4), max_correspondence_m=0.1, robust_kernel_m=0.05, max_iterations=5
+        )
+    grid = np.stack(np.meshgrid(np.linspace(0, 1, 30), np.linspace(0, 1, 30), [0.0]), -1).reshape(
+        -1, 3
+    )
+    with pytest.raises(EstimationError, match=r"correspondences within 0\.1 m"):
+        register(
+            grid + 100.0,
+            grid,
             np.eye(4),
             max_correspondence_m=0.1,
             robust_kernel_m=0.05,

@@ -1,0 +1,208 @@
+"""The LiDAR front end: scans in, keyframes with a local pipe fit and a registration out.
+
+The recipe for each scan (``LidarFrontend.add_scan``):
+
+1. preprocess in the LiDAR frame (tags, range gate, outlier removal),
+2. deskew with per-point times and the caller's predicted motion into the
+   odometry frame,
+3. aggregate until the keyframe's travel, rotation or time limit is reached;
+
+and for each keyframe that closes:
+
+4. voxelise in the base frame at the keyframe time,
+5. fit the local pipe and label the points (wall, off-axis surface, debris,
+   beyond the end); predict each point's radial noise from its range and
+   incidence on the fitted wall,
+6. register the non-debris, non-beyond-end points by point-to-plane ICP
+   against the local map of the previous keyframes, seeded by the predicted
+   relative pose, giving ``T_prev_curr`` and its 6×6 information,
+7. add the keyframe to the local map at that relative pose.
+
+``poses_at(t_ns: (K,) int64) -> (K, 4, 4)`` returns the predicted
+``T_odom_base`` (encoder + IMU dead reckoning) at any times; the extrinsic
+``T_base_lidar`` is ``config.lidar.extrinsic.T_base_sensor``.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from pipeslam.config import PipeslamConfig
+from pipeslam.errors import EstimationError
+from pipeslam.frontend.deskew import PosesAt, deskew_to_odom, sample_poses
+from pipeslam.frontend.keyframes import AggregatedKeyframe, KeyframeAggregator
+from pipeslam.frontend.lidar_preprocess import preprocess_scan, voxel_downsample_indexed
+from pipeslam.frontend.local_fit import (
+    LocalPipeFit,
+    PointLabel,
+    fit_local_pipe,
+    predicted_radial_sigma,
+    radial_normals,
+)
+from pipeslam.frontend.registration import LocalMap, Registration, register
+from pipeslam.geometry import invert, transform_points
+from pipeslam.types import LidarScan
+
+__all__ = ["LidarFrontend", "LidarKeyframe", "run_lidar_frontend"]
+
+FloatArray = NDArray[np.float64]
+log = logging.getLogger(__name__)
+
+
+@dataclass(slots=True)
+class LidarKeyframe:
+    """One keyframe of the LiDAR front end.
+
+    ``points_base`` (N, 3) all kept points, deskewed, in the base frame at
+    ``t_ns``; ``labels`` (N,) :class:`PointLabel`; ``wall_mask`` (N,) True for
+    pipe-wall inliers of ``fit`` (used for fits); ``point_sigma_m`` (N,)
+    predicted radial noise; ``T_odom_base`` (4, 4) the predicted pose at
+    ``t_ns``; ``registration`` the ICP of this keyframe against the local map
+    held in the previous keyframe's base frame (``T_target_source`` =
+    ``T_prev_curr``, information in ``[rx ry rz tx ty tz]`` for a right
+    perturbation), None for the first keyframe or when ICP failed.
+    """
+
+    t_ns: int
+    points_base: FloatArray
+    labels: NDArray[np.uint8]
+    wall_mask: NDArray[np.bool_]
+    point_sigma_m: FloatArray
+    n_frames: int
+    fit: LocalPipeFit | None
+    T_odom_base: FloatArray
+    registration: Registration | None = None
+
+    @property
+    def registration_mask(self) -> NDArray[np.bool_]:
+        """(N,) points used for registration: everything but debris and points beyond the end."""
+        return (self.labels != PointLabel.DEBRIS) & (self.labels != PointLabel.BEYOND_END)
+
+
+class LidarFrontend:
+    """Streaming LiDAR front end (see the module docstring for the recipe)."""
+
+    def __init__(self, config: PipeslamConfig) -> None:
+        self.config = config
+        self.cfg = config.frontend.lidar
+        self.T_base_lidar = config.lidar.extrinsic.T_base_sensor
+        self._aggregator = KeyframeAggregator(
+            distance_m=self.cfg.keyframe_distance_m,
+            rotation_deg=self.cfg.keyframe_rotation_deg,
+            time_s=self.cfg.keyframe_time_s,
+        )
+        self._local_map = LocalMap(
+            voxel_m=self.cfg.local_map_voxel_m, max_keyframes=self.cfg.local_map_keyframes
+        )
+        self._last: LidarKeyframe | None = None
+        nominal = config.pipe.nominal_diameter_m
+        self._radius_range = None if nominal is None else (0.25 * nominal, 1.0 * nominal)
+
+    def add_scan(self, scan: LidarScan, poses_at: PosesAt) -> LidarKeyframe | None:
+        """Take one scan; return the keyframe it closes, if any."""
+        clean = preprocess_scan(scan, self.config)
+        if len(clean.points_lidar) == 0:
+            log.debug(
+                "scan at t_ns=%d: no points left after preprocessing (%s)", scan.t_ns, clean.dropped
+            )
+            return None
+        T_odom_base = sample_poses(poses_at, np.array([scan.t_ns], dtype=np.int64))[0]
+        T_odom_lidar = T_odom_base @ self.T_base_lidar
+        if self.cfg.deskew:
+            points_odom = deskew_to_odom(
+                clean.points_lidar,
+                clean.point_t_ns,
+                poses_at,
+                self.T_base_lidar,
+                knots=self.cfg.deskew_knots,
+            )
+        else:
+            points_odom = transform_points(T_odom_lidar, clean.points_lidar)
+        ranges = np.linalg.norm(clean.points_lidar, axis=1)
+        if self._aggregator.add(scan.t_ns, points_odom, ranges, T_odom_lidar, T_odom_base):
+            return self._finish(self._aggregator.close(), poses_at)
+        return None
+
+    def flush(self, poses_at: PosesAt) -> LidarKeyframe | None:
+        """Close the keyframe being gathered (at the end of a mission), if it holds any frame."""
+        return self._finish(self._aggregator.close(), poses_at)
+
+    def _finish(self, agg: AggregatedKeyframe | None, poses_at: PosesAt) -> LidarKeyframe | None:
+        if agg is None:
+            return None
+        cfg = self.cfg
+        points, inverse = voxel_downsample_indexed(agg.points_base, cfg.voxel_m)
+        counts = np.bincount(inverse, minlength=len(points)).astype(float)
+        range_m = np.bincount(inverse, agg.range_m, len(points)) / counts
+        ray = np.column_stack(
+            [np.bincount(inverse, agg.ray_base[:, k], len(points)) for k in range(3)]
+        )
+        ray /= np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-12)
+        divergence = np.radians(cfg.beam_divergence_deg)
+
+        def sigma_for(fit: LocalPipeFit | None) -> FloatArray | None:
+            if fit is None:
+                return None
+            normals = radial_normals(points, fit.point_base, fit.direction_base)
+            return predicted_radial_sigma(range_m, ray, normals, cfg.range_sigma_m, divergence)
+
+        prior = None if self._last is None else self._last.fit
+        fit, labels = fit_local_pipe(
+            points, sigma_for(prior), cfg, init=prior, radius_range=self._radius_range
+        )
+        sigma = sigma_for(fit)
+        keyframe = LidarKeyframe(
+            t_ns=agg.t_ns,
+            points_base=points,
+            labels=labels,
+            wall_mask=labels == PointLabel.WALL,
+            point_sigma_m=np.full(len(points), cfg.range_sigma_m) if sigma is None else sigma,
+            n_frames=agg.n_frames,
+            fit=fit,
+            T_odom_base=agg.T_odom_base,
+        )
+        self._register(keyframe)
+        self._last = keyframe
+        return keyframe
+
+    def _register(self, keyframe: LidarKeyframe) -> None:
+        cfg = self.cfg
+        source = keyframe.points_base[keyframe.registration_mask]
+        if self._last is None:
+            self._local_map.add_keyframe(source)
+            return
+        T_pred = invert(self._last.T_odom_base) @ keyframe.T_odom_base
+        T_prev_curr = T_pred
+        try:
+            keyframe.registration = register(
+                source,
+                self._local_map.points,
+                T_pred,
+                max_correspondence_m=cfg.max_correspondence_m,
+                robust_kernel_m=cfg.robust_kernel_m,
+                max_iterations=cfg.max_iterations,
+                normal_radius_m=cfg.normal_radius_m,
+            )
+            T_prev_curr = keyframe.registration.T_target_source
+        except EstimationError as err:
+            log.warning(
+                "keyframe at t_ns=%d: registration failed (%s); using the prediction",
+                keyframe.t_ns,
+                err,
+            )
+        self._local_map.add_keyframe(source, T_prev_curr)
+
+
+def run_lidar_frontend(
+    scans: Iterable[LidarScan], poses_at: PosesAt, config: PipeslamConfig
+) -> list[LidarKeyframe]:
+    """All keyframes of a sequence of scans (batch use of :class:`LidarFrontend`)."""
+    frontend = LidarFrontend(config)
+    keyframes = [kf for scan in scans if (kf := frontend.add_scan(scan, poses_at)) is not None]
+    last = frontend.flush(poses_at)
+    return keyframes if last is None else [*keyframes, last]

@@ -1,0 +1,86 @@
+"""Scan preprocessing: Livox tags, range gate, statistical outliers, voxels."""
+
+from __future__ import annotations
+
+import numpy as np
+import open3d as o3d
+import pytest
+
+from pipeslam.config import PipeslamConfig, load_config
+from pipeslam.errors import InputError
+from pipeslam.frontend.lidar_preprocess import (
+    preprocess_scan,
+    statistical_outlier_mask,
+    tag_mask,
+    voxel_downsample,
+    voxel_downsample_indexed,
+)
+from pipeslam.types import LidarScan
+
+
+def test_tag_mask_reads_only_bits_1_0():
+    tags = np.array([0b00, 0b01, 0b10, 0b11, 0b0100, 0b0101, 0b110000], dtype=np.uint8)
+    np.testing.assert_array_equal(tag_mask(tags, (0,), 7), [1, 0, 0, 0, 1, 0, 1])
+    np.testing.assert_array_equal(tag_mask(tags, (0, 1), 7), [1, 1, 0, 0, 1, 1, 1])
+    assert tag_mask(None, (0,), 3).all()
+
+
+def test_statistical_outliers_match_open3d_on_a_noisy_plane():
+    rng = np.random.default_rng(7)
+    plane = np.column_stack([rng.uniform(0, 1, (3000, 2)), rng.normal(0, 0.002, 3000)])
+    outliers = rng.uniform([0, 0, 0.2], [1, 1, 0.6], (60, 3))
+    pts = np.vstack([plane, outliers])
+    ours = statistical_outlier_mask(pts, neighbors=16, std_ratio=3.0)
+    assert not ours[3000:].any()  # every isolated point goes
+    assert ours[:3000].mean() > 0.99  # and the wall stays
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+    _, kept = pcd.remove_statistical_outlier(nb_neighbors=16, std_ratio=3.0)
+    theirs = np.zeros(len(pts), bool)
+    theirs[kept] = True
+    assert np.mean(ours == theirs) > 0.99
+
+
+def test_preprocess_applies_tag_range_and_outliers():
+    rng = np.random.default_rng(3)
+    n = 2000
+    direction = rng.normal(size=(n, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    ranges = rng.uniform(0.5, 10.0, n)
+    points = direction * ranges[:, None]
+    tags = np.where(rng.uniform(size=n) < 0.1, 0b11, 0).astype(np.uint8)
+    scan = LidarScan(
+        t_ns=10**9, points=points, point_offset_ns=np.arange(n, dtype=np.int64), tag=tags
+    )
+    config = load_config(
+        overrides=[
+            "lidar.min_range_m=1.0",
+            "lidar.max_range_m=8.0",
+            "frontend.lidar.sor_enabled=false",
+        ]
+    )
+    clean = preprocess_scan(scan, config)
+    expected = (tags == 0) & (ranges >= 1.0) & (ranges <= 8.0)
+    np.testing.assert_allclose(clean.points_lidar, points[expected])
+    np.testing.assert_array_equal(clean.point_t_ns, 10**9 + np.flatnonzero(expected))
+    assert clean.dropped == {
+        "tag": int((tags != 0).sum()),
+        "range": int(((tags == 0) & ~expected).sum()),
+        "outlier": 0,
+    }
+
+
+def test_preprocess_names_the_bad_scan():
+    scan = LidarScan(t_ns=5, points=np.zeros((4, 3)), point_offset_ns=np.zeros(3, dtype=np.int64))
+    with pytest.raises(
+        InputError, match=r"t_ns=5: point_offset_ns has shape \(3,\), expected \(4,\)"
+    ):
+        preprocess_scan(scan, PipeslamConfig())
+
+
+def test_voxel_centroids():
+    pts = np.array([[0.01, 0.01, 0.01], [0.03, 0.03, 0.03], [0.11, 0.0, 0.0]])
+    centroids, inverse = voxel_downsample_indexed(pts, 0.1)
+    assert len(centroids) == 2
+    np.testing.assert_allclose(centroids[inverse[0]], [0.02, 0.02, 0.02])
+    np.testing.assert_allclose(centroids[inverse[2]], [0.11, 0.0, 0.0])
+    np.testing.assert_array_equal(voxel_downsample(pts, 0.0), pts)

@@ -22,10 +22,11 @@ surveyed span) are ``joint_gap`` when narrow along the axis
 (≤ ``joint_max_length_m``) and wide around (≥ ``joint_min_width_deg``), and
 ``junction`` when at least ``junction_min_width_deg`` wide, at least
 ``junction_min_length_m`` long and ``junction_min_depth_m`` deep or open.
-Depth is the mean of the cell medians over the component's top
-(smoothed value ≥ 95 % of the peak), for a dent the peak of a quadric fitted
-around its deepest point; position is the peak-weighted centroid (dents, obstacles) or the middle
-of the extent (the rest).
+Depth is the mean of the cell medians over the component's top (smoothed
+value ≥ 95 % of the peak); for a dent the peak of a quadric fitted around its
+deepest point, for a deposit the median along its deepest line.  Position is
+the peak-weighted centroid (dents, obstacles) or the middle of the extent
+(the rest).  Outward depths are negative.
 """
 
 from __future__ import annotations
@@ -162,6 +163,17 @@ def _quadric_peak(
     return float(c[0] + 0.5 * c[1:3] @ xy)
 
 
+def _bed_depth(grid: WallGrid, rows: IntArray, cols: IntArray, clock_deg: float) -> float:
+    """Median cell value along the bed's deepest line: the columns within one cell of
+    ``clock_deg`` over the middle half of the component's length (no selection bias)."""
+    centre = (rows.min() + rows.max()) / 2
+    near = np.abs(_wrap((cols + 0.5) * grid.clock_step_deg - clock_deg)) <= grid.clock_step_deg
+    middle = np.abs(rows - centre) <= max((rows.max() - rows.min()) / 4, 1)
+    values = grid.deviation_m[rows[near & middle], cols[near & middle]]
+    values = values[np.isfinite(values)]
+    return float(np.median(values)) if values.size else float("nan")
+
+
 def _fill(sharp: FloatArray) -> float:
     """Mean over the cells above a quarter of the maximum, over the maximum (1 = flat top)."""
     top = sharp.max()
@@ -212,6 +224,8 @@ def detect_wall_anomalies(
             kind = "obstacle" if c["fill"] >= cfg.obstacle_fill_ratio else "dent"
             s_mid, clock = c["s_peak"], c["clock"]
         depth = c["quadric"] if kind == "dent" and np.isfinite(c["quadric"]) else c["top"]
+        if kind == "deposit":
+            depth = _bed_depth(grid, rows, cols, clock)
         found.append(
             Anomaly(
                 kind,

@@ -24,6 +24,10 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from pipeslam.geometry import make_transform
+from pipeslam.products import RunProducts
+from pipeslam.types import Trajectory
+
 __all__ = ["SyntheticDefect", "SyntheticPipe", "make_pipe_cloud"]
 
 FloatArray = NDArray[np.float64]
@@ -54,6 +58,28 @@ class SyntheticPipe:
     bend_start_m: float | None = None
     bend_angle_deg: float = 0.0
     bend_radius_m: float = 0.0
+
+    def to_products(self, *, sigma_per_m: float = 0.002, rate_hz: float = 10.0) -> RunProducts:
+        """The cloud as an estimator's output: level poses at the positions, 0.1 s apart, with a
+        covariance growing with distance (position 1σ = ``sigma_per_m`` · (1 + d) along x,
+        a fifth of it across; attitude 1σ = ``sigma_per_m`` rad · (1 + d))."""
+        n = len(self.positions_map)
+        T = make_transform(np.tile(np.eye(3), (n, 1, 1)), self.positions_map)
+        d = np.concatenate(
+            [[0.0], np.cumsum(np.linalg.norm(np.diff(self.positions_map, axis=0), axis=1))]
+        )
+        sig = sigma_per_m * (1.0 + d)
+        cov = np.zeros((n, 6, 6))
+        for i, scale in enumerate((1.0, 1.0, 1.0, 1.0, 0.2, 0.2)):
+            cov[:, i, i] = (scale * sig) ** 2
+        t_ns = (np.arange(n) * 1e9 / rate_hz).astype(np.int64)
+        return RunProducts(
+            method="synthetic",
+            mode="batch",
+            sensor="lidar",
+            trajectory=Trajectory(t_ns=t_ns, T_map_base=T, covariance=cov),
+            points_map=self.points_map,
+        )
 
 
 def _axis(

@@ -1,0 +1,107 @@
+"""Anomalies on synthetic pipes with known defects: found where they are, as deep as they are."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeslam.analysis import analyze
+from pipeslam.analysis.anomalies import label_wrapped
+from pipeslam.analysis.synthetic import SyntheticDefect, make_pipe_cloud
+from pipeslam.config import PipeslamConfig
+
+DEFECTS = [
+    SyntheticDefect("joint_gap", 0.8, 0.0, 0.008, 0.02, 360.0),
+    SyntheticDefect("dent", 1.5, 90.0, 0.005, 0.20, 40.0),
+    SyntheticDefect("dent", 2.4, 300.0, 0.012, 0.30, 50.0),
+    SyntheticDefect("obstacle", 3.2, 200.0, 0.030, 0.08, 25.0),
+    SyntheticDefect("deposit", 4.5, 180.0, 0.020, 1.00, 0.0),
+    SyntheticDefect("dent", 5.6, 20.0, 0.008, 0.25, 35.0),
+    SyntheticDefect("junction", 6.5, 90.0, 0.0, 0.0, 0.05),
+]
+
+
+def _wrap(a: float) -> float:
+    return (a + 180.0) % 360.0 - 180.0
+
+
+@pytest.fixture(scope="module")
+def defective():
+    pipe = make_pipe_cloud(length_m=7.5, radius_m=0.15, defects=DEFECTS, noise_m=0.003, seed=11)
+    return pipe, analyze(pipe.to_products(), PipeslamConfig())
+
+
+@pytest.mark.parametrize(
+    "truth",
+    [d for d in DEFECTS if d.kind in ("dent", "obstacle", "deposit")],
+    ids=lambda d: f"{d.kind}@{d.chainage_m}",
+)
+def test_inward_defects_found_at_their_place_and_depth(defective, truth):
+    _, analysis = defective
+    match = [
+        a
+        for a in analysis.anomalies
+        if a.kind == truth.kind and abs(a.chainage_m - truth.chainage_m) <= 0.05
+    ]
+    assert len(match) == 1, [(a.kind, round(a.chainage_m, 3)) for a in analysis.anomalies]
+    a = match[0]
+    assert abs(_wrap(a.clock_deg - truth.clock_deg)) <= 20.0
+    assert a.depth_m == pytest.approx(truth.depth_m, abs=0.002)
+
+
+def test_joint_gap_and_junction_found(defective):
+    _, analysis = defective
+    joints = [a for a in analysis.anomalies if a.kind == "joint_gap"]
+    assert len(joints) == 1 and abs(joints[0].chainage_m - 0.8) <= 0.05
+    assert joints[0].depth_m < 0  # outward
+    junctions = [a for a in analysis.anomalies if a.kind == "junction"]
+    assert len(junctions) == 1
+    assert abs(junctions[0].chainage_m - 6.5) <= 0.05
+    assert abs(_wrap(junctions[0].clock_deg - 90.0)) <= 20.0
+
+
+def test_nothing_else_is_reported(defective):
+    _, analysis = defective
+    truth_s = np.array([d.chainage_m for d in DEFECTS])
+    extra = [a for a in analysis.anomalies if np.min(np.abs(truth_s - a.chainage_m)) > 0.1]
+    assert extra == []
+
+
+def test_clean_straight_pipe_of_20_m_has_no_anomaly():
+    pipe = make_pipe_cloud(length_m=20.0, radius_m=0.15, density_per_cm2=1.0, noise_m=0.003, seed=3)
+    analysis = analyze(pipe.to_products(), PipeslamConfig())
+    assert analysis.anomalies == []
+    assert analysis.diameter_m == pytest.approx(0.30, abs=3e-4)
+
+
+def test_bend_found_with_its_angle_and_inside():
+    pipe = make_pipe_cloud(
+        length_m=7.0,
+        radius_m=0.15,
+        bend_start_m=3.0,
+        bend_angle_deg=45.0,
+        bend_radius_m=1.0,
+        density_per_cm2=1.5,
+        seed=5,
+    )
+    analysis = analyze(pipe.to_products(), PipeslamConfig())
+    bends = [a for a in analysis.anomalies if a.kind == "bend"]
+    assert len(bends) == 1, analysis.anomalies
+    b = bends[0]
+    arc = np.radians(45.0) * 1.0
+    assert b.chainage_m == pytest.approx(3.0 + arc / 2, abs=0.05)
+    assert b.details["bend_angle_deg"] == pytest.approx(45.0, abs=1.5)
+    assert b.details["bend_radius_m"] == pytest.approx(1.0, rel=0.2)
+    assert abs(_wrap(b.clock_deg - 270.0)) <= 10.0  # a left turn: the inside is at 9 o'clock
+    assert [a.kind for a in analysis.anomalies] == ["bend"]
+
+
+def test_labels_join_across_the_clock_wrap():
+    mask = np.zeros((5, 12), dtype=bool)
+    mask[2, 0] = mask[2, 11] = True  # one patch split by 12 o'clock
+    mask[3, 10] = True  # diagonal neighbour of [2, 11]
+    mask[0, 5] = True  # a separate one
+    labels, n = label_wrapped(mask)
+    assert n == 2
+    assert labels[2, 0] == labels[2, 11] == labels[3, 10] != labels[0, 5]
+    assert labels[~mask].max() == 0

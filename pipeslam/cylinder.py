@@ -18,8 +18,9 @@ parameters ``x = [Y0, Z0, R, φ, θ]``::
 
 The paper's fit (:func:`fit_cylinder_paper`) uses the world axes with the
 origin moved to ``x = x̄`` (the mean x of the points): the axis point's X is
-fixed, as in the paper, whose pipe ran along x.  It is singular for an axis
-near ±z.  The robust fit (:func:`fit_cylinder`) re-centres the frame at every
+fixed, as in the paper, whose pipe ran along x (for an initial axis nearer y
+or z the axes are cycled so that the fixed one is nearest the axis).  It is
+singular for an axis perpendicular to the fixed one.  The robust fit (:func:`fit_cylinder`) re-centres the frame at every
 iteration on the current axis point with its x axis along the current axis,
 so the parameters start at ``(0, 0, R, 0, 0)`` for any axis direction and the
 singularity ``θ = ±90°`` is never approached.  The covariance of a result is
@@ -42,25 +43,24 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import least_squares
-from scipy.spatial import cKDTree
 
+from pipeslam.cylinder_ransac import estimate_normals, ransac_cylinder
 from pipeslam.errors import EstimationError, InputError
 
 __all__ = [
     "CylinderFit",
     "axis_frame",
     "cylinder_residuals",
-    "estimate_normals",
     "fit_cylinder",
     "fit_cylinder_paper",
-    "ransac_cylinder",
 ]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 _GATE_K = 3.0  # inlier gate: |e/σᵢ| < k · robust scale
-_MAX_GATE_ROUNDS = 12
+_MAX_GATE_ROUNDS = 30
+_SETTLED_FRACTION = 1e-3  # the gate has settled when it changes fewer inliers than this
 _MAD_TO_SIGMA = 1.4826
 
 
@@ -232,10 +232,15 @@ def _finish(
 def fit_cylinder_paper(points: ArrayLike, init: object = None) -> CylinderFit:
     """The LiDAR paper's fit: unweighted Levenberg–Marquardt over ``[Y0, Z0, R, φ, θ]``.
 
+    The paper's pipe ran along x and its axis point had X fixed.  Here the fixed
+    coordinate is the world axis nearest the initial axis direction (x without
+    ``init``, the paper's case), the axes being cycled (x→y→z) so that it is the
+    fit frame's x; the fixed value is the points' mean along it.
+
     Parameters
     ----------
     points : array-like, shape (N, 3)
-        Points on the pipe wall, m; the pipe runs roughly along x (the paper's case).
+        Points on the pipe wall, m.
     init : CylinderFit or (point, direction, radius), optional
         Start; by default the axis along x through the points' mean y, z, and the
         mean distance from it as the radius.
@@ -243,28 +248,29 @@ def fit_cylinder_paper(points: ArrayLike, init: object = None) -> CylinderFit:
     Returns
     -------
     CylinderFit
-        All points are inliers; ``T_world_fit`` is the world frame moved to
-        ``x = x̄``, so ``P₀ = (x̄, Y0, Z0)``; ``σ0 = sqrt(Σeᵢ²/(n − 5))`` and the
-        covariance ``σ0² (JᵀJ)⁻¹``.
+        All points are inliers; ``T_world_fit`` is the cycled world frame moved to
+        the points' mean along the fixed axis; ``σ0 = sqrt(Σeᵢ²/(n − 5))`` and the
+        covariance is ``σ0² (JᵀJ)⁻¹`` of ``[Y0, Z0, R, φ, θ]`` in that frame.
     """
     p = _check_points(points, 6)
-    T = np.eye(4)
-    T[0, 3] = p[:, 0].mean()
-    p_fit = _to_fit(p, T)
     if init is None:
+        axis, start = 0, None
+    else:
+        start = _unpack_init(init)
+        axis = int(np.argmax(np.abs(start[1])))
+    T = np.eye(4)
+    T[:3, :3] = np.roll(np.eye(3), axis, axis=0)  # columns: e_axis, e_axis+1, e_axis+2
+    T[:3, 3] = T[:3, 0] * p[:, axis].mean()
+    p_fit = _to_fit(p, T)
+    if start is None:
         yz = p_fit[:, 1:].mean(axis=0)
         radius = float(np.mean(np.linalg.norm(p_fit[:, 1:] - yz, axis=1)))
         x0 = np.array([yz[0], yz[1], radius, 0.0, 0.0])
     else:
-        point, d, radius = _unpack_init(init)
-        d = d if d[0] >= 0 else -d
-        if abs(d[0]) < 1e-6:
-            raise InputError("the paper's fit needs an axis not perpendicular to x (X0 is fixed)")
-        p0 = point - T[:3, 3]
-        p0 = p0 + (-p0[0] / d[0]) * d
-        x0 = np.array(
-            [p0[1], p0[2], radius, np.arctan2(d[1], d[0]), np.arcsin(np.clip(d[2], -1, 1))]
-        )
+        p0, d = _to_fit(start[0][None, :], T)[0], T[:3, :3].T @ start[1]
+        d = d if d[0] > 0 else -d
+        p0 = p0 - (p0[0] / d[0]) * d
+        x0 = np.array([p0[1], p0[2], start[2], np.arctan2(d[1], d[0]), np.arcsin(d[2])])
     result = least_squares(
         lambda x: _residuals_jacobian(p_fit, x)[0],
         x0,
@@ -313,115 +319,6 @@ def _lm_local(
         if small or relative or lam > 1e10:
             return T[:3, 3], T[:3, 0], float(x[2]), iteration, bool(small or relative)
     return T[:3, 3], T[:3, 0], float(x[2]), max_iterations, False
-
-
-def estimate_normals(
-    points: ArrayLike, k: int = 16, at: ArrayLike | None = None, chunk: int = 50_000
-) -> tuple[FloatArray, FloatArray]:
-    """Surface normals by PCA of the ``k`` nearest neighbours.
-
-    Parameters
-    ----------
-    points : array-like, shape (N, 3)
-        The cloud the neighbours are taken from, m.
-    k : int
-        Neighbours per normal.
-    at : array-like, shape (M, 3), optional
-        Where to estimate (default: every point of ``points``).
-
-    Returns
-    -------
-    normals : ndarray, shape (M, 3)
-        Unit eigenvectors of the smallest eigenvalue of each neighbourhood's covariance
-        (sign arbitrary).
-    roughness : ndarray, shape (M,)
-        ``sqrt(λ_min)`` of each neighbourhood, m: the local scatter off the tangent plane.
-    """
-    p = np.asarray(points, dtype=float)
-    q = p if at is None else np.asarray(at, dtype=float)
-    k = int(min(k, len(p)))
-    _, idx = cKDTree(p).query(q, k=k)
-    normals = np.empty((len(q), 3))
-    roughness = np.empty(len(q))
-    for start in range(0, len(q), chunk):  # chunks bound memory, each is vectorised
-        nb = p[idx[start : start + chunk]]
-        centred = nb - nb.mean(axis=1, keepdims=True)
-        cov = np.einsum("nki,nkj->nij", centred, centred) / k
-        values, vectors = np.linalg.eigh(cov)
-        normals[start : start + chunk] = vectors[:, :, 0]
-        roughness[start : start + chunk] = np.sqrt(np.maximum(values[:, 0], 0.0))
-    return normals, roughness
-
-
-def ransac_cylinder(
-    points: ArrayLike,
-    normals: ArrayLike,
-    *,
-    radius_range: tuple[float, float] | None = None,
-    threshold: float | None = None,
-    max_normal_angle_deg: float = 30.0,
-    n_hypotheses: int = 500,
-    n_score: int = 2000,
-    seed: int = 0,
-) -> tuple[FloatArray, FloatArray, float, float]:
-    """Cylinder hypotheses from pairs of points with normals; the best one by its score.
-
-    Two surface points ``pᵢ, pⱼ`` with normals ``nᵢ, nⱼ`` give the axis
-    ``d = nᵢ × nⱼ / ‖nᵢ × nⱼ‖``; the axis point is the midpoint of the closest
-    points of the two normal lines and the radius their mean distance to it.
-    Each hypothesis inside ``radius_range`` is scored on up to ``n_score``
-    points: without ``threshold`` by the median of ``|eᵢ|`` (least median of
-    squares, needs over half inliers); with it by the MSAC cost
-    ``Σ min(eᵢ², t²)``, a point whose normal is more than
-    ``max_normal_angle_deg`` off the radial direction counting as ``t``.
-
-    Returns
-    -------
-    point, direction, radius, score
-        The best hypothesis (m, unit, m) and its score (m or m²).
-    """
-    p = np.asarray(points, dtype=float)
-    n = np.asarray(normals, dtype=float)
-    rng = np.random.default_rng(seed)
-    pairs = rng.integers(0, len(p), size=(n_hypotheses, 2))
-    ni, nj = n[pairs[:, 0]], n[pairs[:, 1]]
-    pi, pj = p[pairs[:, 0]], p[pairs[:, 1]]
-    d = np.cross(ni, nj)
-    s = np.linalg.norm(d, axis=1)
-    good = s > 0.2
-    d = d[good] / s[good, None]
-    ni, nj, pi, pj = ni[good], nj[good], pi[good], pj[good]
-    pi = pi - np.sum(pi * d, axis=1)[:, None] * d
-    pj = pj - np.sum(pj * d, axis=1)[:, None] * d
-    w = pi - pj
-    b = np.sum(ni * nj, axis=1)
-    dw, ew = np.sum(ni * w, axis=1), np.sum(nj * w, axis=1)
-    den = 1.0 - b**2
-    centre = 0.5 * (
-        pi + ((b * ew - dw) / den)[:, None] * ni + pj + ((ew - b * dw) / den)[:, None] * nj
-    )
-    radius = 0.5 * (np.linalg.norm(pi - centre, axis=1) + np.linalg.norm(pj - centre, axis=1))
-    if radius_range is not None:
-        keep = (radius >= radius_range[0]) & (radius <= radius_range[1])
-        d, centre, radius = d[keep], centre[keep], radius[keep]
-    if len(radius) == 0:
-        raise EstimationError(
-            "no cylinder hypothesis within the radius range from the point normals"
-        )
-    pick = rng.choice(len(p), size=min(n_score, len(p)), replace=False)
-    ps, ns = p[pick], n[pick]
-    v = ps[None, :, :] - centre[:, None, :]  # (H, K, 3)
-    u = v - np.einsum("hkc,hc->hk", v, d)[:, :, None] * d[:, None, :]
-    rho = np.maximum(np.linalg.norm(u, axis=2), 1e-12)
-    e = np.abs(rho - radius[:, None])
-    if threshold is None:
-        score = np.median(e, axis=1)
-    else:
-        cos_radial = np.abs(np.einsum("hkc,kc->hk", u, ns)) / rho
-        e = np.where(cos_radial >= np.cos(np.radians(max_normal_angle_deg)), e, threshold)
-        score = np.sum(np.minimum(e, threshold) ** 2, axis=1)
-    best = int(np.argmin(score))
-    return centre[best], d[best], float(radius[best]), float(score[best])
 
 
 def _weights(n: int, weights: ArrayLike | None, sigmas: ArrayLike | None) -> FloatArray:
@@ -486,7 +383,8 @@ def fit_cylinder(
         Allowed radii (m); hypotheses outside are discarded and a result outside raises.
     robust : bool
         Iterate inlier gating ``|eᵢ/σᵢ| < 3 ŝ`` (``ŝ`` = 1.4826 × median over the inliers)
-        to convergence; otherwise one solve over all points with ``w > 0``.
+        until it changes fewer than 0.1 % of the inliers; otherwise one solve over all
+        points with ``w > 0``.
     max_iterations : int
         Levenberg–Marquardt iterations per solve.
     seed : int
@@ -526,7 +424,7 @@ def fit_cylinder(
         if not robust:
             break
         gated = _gate(p, w, inliers, point, d, radius)
-        if np.array_equal(gated, inliers):
+        if np.count_nonzero(gated != inliers) <= _SETTLED_FRACTION * np.count_nonzero(inliers):
             settled = True
             break
         inliers = gated

@@ -172,7 +172,7 @@ class RingFrontend:
             )
             reflection, inward = reject_reflections(e, t, history_residual_m=history)
             wall = ~(reflection | inward)
-            fit = self._fit(points[wall], rough, multistart=False)
+            fit = self._fit(points[wall], rough, multistart=True)
         except EstimationError:
             c["fits_failed"] += 1
             nan = np.full(n, np.nan)

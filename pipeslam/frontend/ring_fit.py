@@ -259,19 +259,14 @@ def fit_ring(
     e = _residuals(p, points)
     s2 = max(float(e @ e) / (n - k), _S2_FLOOR)
     p, cost = _solve(p, points, s2, prior, active, max_iterations)
+    modes = [(cost, p)]
     if multistart:
-        q, cost_q = _solve(_mirror(p, x_bar, mean[2:4]), points, s2, prior, active, max_iterations)
-        if cost_q < cost:
-            p = q
-    if not np.all(np.isfinite(p)):
+        modes.append(
+            _solve(_mirror(p, x_bar, mean[2:4]), points, s2, prior, active, max_iterations)[::-1]
+        )
+    if not all(np.isfinite(c) and np.all(np.isfinite(m)) for c, m in modes):
         raise EstimationError(f"ring fit: no finite solution from {n} points")
-    e, J = _residuals_jacobian(p, points)
-    rms2 = float(e @ e) / (n - k)
-    cov_p = np.zeros((7, 7))
-    J = J[:, active]
-    cov_p[np.ix_(active, active)] = np.linalg.inv(
-        J.T @ J / max(rms2, _S2_FLOOR) + np.diag(info[active])
-    )
+    p, cov_p, rms2 = _mixture(modes, points, prior, active, n - k)
     cov = _TO_OUTPUT @ cov_p @ _TO_OUTPUT.T
     cov = 0.5 * (cov + cov.T)
     return RingFit(
@@ -285,6 +280,40 @@ def fit_ring(
         ovality_cs_m=p[5:7].copy(),
         covariance_full=cov,
     )
+
+
+def _mixture(
+    modes: list[tuple[float, FloatArray]],
+    points: FloatArray,
+    prior: tuple[FloatArray, FloatArray],
+    active: NDArray[np.bool_],
+    dof: int,
+) -> tuple[FloatArray, FloatArray, float]:
+    """One Gaussian for the local minima: moment-matched mean (7,), covariance (7, 7), s².
+
+    Mode j (cost C_j in χ² units) weighs w_j ∝ exp(−C_j/2) and has the
+    Laplace covariance Σ_j = (JᵀJ/s² + Λ)⁻¹; the result is μ = Σ w_j p_j,
+    Σ = Σ w_j (Σ_j + (p_j − μ)(p_j − μ)ᵀ).  Far from the centre the mirror mode
+    costs much more and drops out; near it the two tilt modes are equally
+    good and their spread enters the covariance.
+    """
+    costs = np.array([c for c, _ in modes])
+    w = np.exp(-0.5 * (costs - costs.min()))
+    w /= w.sum()
+    params = np.array([m for _, m in modes])
+    mu = w @ params
+    cov = np.zeros((7, 7))
+    rms2 = 0.0
+    for wj, pj in zip(w, params, strict=True):
+        e, J = _residuals_jacobian(pj, points)
+        s2 = max(float(e @ e) / dof, _S2_FLOOR)
+        Ja = J[:, active]
+        cov_j = np.zeros((7, 7))
+        cov_j[np.ix_(active, active)] = np.linalg.inv(Ja.T @ Ja / s2 + np.diag(prior[1][active]))
+        d = pj - mu
+        cov += wj * (cov_j + np.outer(d, d))
+        rms2 += wj * float(e @ e) / dof
+    return mu, cov, rms2
 
 
 def _mirror(p: FloatArray, x_bar: float, tilt_mean: FloatArray) -> FloatArray:

@@ -6,16 +6,18 @@ beyond it): triangulated, those points lie outside the pipe.  They are found
 by their signed residual eᵢ (point-to-wall distance, + outward) against a
 robust fit of the frame, ordered by image angle around the ring:
 
-* a point is a **seed** when eᵢ > t, and, if earlier frames' fits are given,
-  also the median of its residuals against those fits is > t (a stretch
-  that stands out from the current frame *and* from the recent past; a
-  change of the whole pipe moves the current fit with it and is not a
-  reflection);
-* a reflection is every contiguous stretch (circular, in ring order) of
-  points with eᵢ > t/2 that holds a seed (hysteresis, so the edges of a
-  stretch go with it).
+* the ring is cut into **segments** wherever the residual jumps by more than
+  t between neighbours (a reflection is imaged on another surface, so its
+  ends are discontinuous; a bend, a junction's branch wall or an oval wall
+  bulge out smoothly and stay in one segment with the wall);
+* a point is a **seed** when eᵢ > t and, if earlier frames' fits are given,
+  the median of its residuals against them is > t as well (it stands out
+  from the current frame *and* from the recent past; a change of the whole
+  pipe moves the current fit with it);
+* a reflection is every segment (circular, in ring order) of which at least
+  half the points are seeds: the whole stretch goes, edges included.
 
-Inward stretches (eᵢ < −t, grown the same way) are obstacles or deposits:
+Inward stretches (eᵢ < −t, grown to the neighbours with eᵢ < −t/2) are obstacles or deposits:
 they are kept but flagged, so the pipe fit leaves them out and the anomaly
 stage can see them.  The band t = max(t_min, k·σ̂) with σ̂ = 1.4826·MAD(e)
 (:func:`deviation_threshold`).
@@ -43,16 +45,31 @@ def deviation_threshold(residual_m: ArrayLike, sigma_factor: float, min_m: float
     return max(float(min_m), sigma_factor * 1.4826 * mad)
 
 
+def _circular_labels(mask: BoolArray) -> tuple[NDArray[np.intp], int]:
+    """Labels 1..k of the contiguous runs of ``mask``, a run across the seam being one run."""
+    if mask.all():
+        return np.ones(mask.shape[0], dtype=np.intp), 1
+    shift = int(np.argmin(mask))  # a False entry: no run crosses the rotated seam
+    labels, k = ndimage.label(np.roll(mask, -shift))
+    return np.roll(labels, shift), int(k)
+
+
 def _grow_circular(seed: BoolArray, weak: BoolArray) -> BoolArray:
-    """Contiguous runs of ``weak`` (wrapping around the ring) that contain a ``seed``."""
-    n = seed.shape[0]
-    if n == 0 or not seed.any():
-        return np.zeros(n, dtype=bool)
-    weak3 = np.tile(weak | seed, 3)
-    labels, _ = ndimage.label(weak3)
-    hit = np.unique(labels[np.tile(seed, 3)])
-    grown = np.isin(labels, hit[hit > 0])
-    return grown[n : 2 * n]
+    """Contiguous runs of ``weak | seed`` (wrapping around the ring) that contain a ``seed``."""
+    if not seed.any():
+        return np.zeros(seed.shape[0], dtype=bool)
+    labels, _ = _circular_labels(weak | seed)
+    hit = np.unique(labels[seed])
+    return np.isin(labels, hit[hit > 0])
+
+
+def _segments(e: FloatArray, cut_m: float) -> NDArray[np.intp]:
+    """Segment labels (N,) of a ring cut wherever |eᵢ − eᵢ₋₁| > cut_m (circular)."""
+    cut = np.abs(e - np.roll(e, 1)) > cut_m
+    if not cut.any():
+        return np.zeros(e.shape[0], dtype=np.intp)
+    shift = int(np.argmax(cut))  # rotate so that a segment starts at index 0
+    return np.roll(np.cumsum(np.roll(cut, -shift)) - 1, shift)
 
 
 def reject_reflections(
@@ -77,7 +94,7 @@ def reject_reflections(
     Returns
     -------
     reflection : ndarray of bool, shape (N,)
-        Points of rejected outward stretches.
+        Points of rejected outward segments.
     inward : ndarray of bool, shape (N,)
         Points of inward stretches (kept, not wall).
     """
@@ -89,6 +106,8 @@ def reject_reflections(
         med = np.full(e.shape[0], np.inf)  # no history for a point: no constraint
         med[has] = np.nanmedian(hist[:, has], axis=0)
         seed &= med > threshold_m
-    reflection = _grow_circular(seed, e > 0.5 * threshold_m)
+    labels = _segments(e, threshold_m)
+    seed_share = np.bincount(labels, weights=seed) / np.bincount(labels)
+    reflection = seed_share[labels] >= 0.5
     inward = _grow_circular(e < -threshold_m, e < -0.5 * threshold_m)
     return reflection, inward

@@ -128,3 +128,15 @@ def test_the_circular_fit_of_an_oval_pipe_is_biased_low_as_documented() -> None:
     fit = fit_ring(points)
     bias = fit.diameter_m - 2 * PIPE_RADIUS_M
     assert -2 * PIPE_RADIUS_M * ovality / 2 * 1.2 < bias < -0.1e-3
+
+
+def test_a_centred_untilted_sensor_is_honest_too() -> None:
+    # the two tilt modes of a centred ring are equally good: their spread is in the covariance
+    rng = np.random.default_rng(21)
+    r_c, _ = cast_ring(THETA, PIPE_RADIUS_M)
+    z = []
+    for _ in range(60):
+        points, _ = triangulate(r_c + rng.normal(0.0, SIGMA_RC_PX, THETA.size), THETA, CALIB)
+        fit = fit_ring(points)
+        z.append(np.abs(np.array([*fit.offset_yz, *fit.tilt_rad]) / fit.sigma[:4]))
+    assert np.all((np.array(z) < 3.0).mean(axis=0) >= 0.95)

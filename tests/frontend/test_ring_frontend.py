@@ -82,12 +82,12 @@ def test_reflection_rejected_and_obstacle_kept_and_flagged(with_history: bool) -
 
 def test_outward_seed_needs_the_history_to_agree() -> None:
     e = np.zeros(20)
-    e[5:9] = [0.0008, 0.003, 0.004, 0.0008]
+    e[5:9] = [0.0022, 0.003, 0.004, 0.0035]
     e[14] = -0.003
     reflection, inward = reject_reflections(e, 0.001)
     np.testing.assert_array_equal(
         np.flatnonzero(reflection), [5, 6, 7, 8]
-    )  # grown to the weak edges
+    )  # the segment between jumps
     np.testing.assert_array_equal(np.flatnonzero(inward), [14])
     history = np.zeros((3, 20))  # the same stretch was wall a moment ago: not a reflection
     history[:, 5:9] = e[5:9]
@@ -97,9 +97,20 @@ def test_outward_seed_needs_the_history_to_agree() -> None:
 
 def test_stretch_across_the_seam_is_one_stretch() -> None:
     e = np.zeros(30)
-    e[[28, 29, 0, 1]] = [0.0006, 0.002, 0.002, 0.0006]
+    e[[28, 29, 0, 1]] = [0.0016, 0.002, 0.0012, 0.0016]
     reflection, _ = reject_reflections(e, 0.001)
     np.testing.assert_array_equal(np.flatnonzero(reflection), [0, 1, 28, 29])
+
+
+def test_a_smooth_outward_bulge_is_not_a_reflection() -> None:
+    # a bend or a branch opening bulges out smoothly: no jump at the stretch ends
+    angle = np.linspace(-np.pi, np.pi, 360, endpoint=False)
+    e = 0.008 * np.exp(-0.5 * (angle / 0.3) ** 2)
+    assert not reject_reflections(e, 0.001)[0].any()
+    e[150:170] += 0.01  # a reflection on top of it still is one
+    np.testing.assert_array_equal(
+        np.flatnonzero(reject_reflections(e, 0.001)[0]), np.arange(150, 170)
+    )
 
 
 def test_frames_without_laser_or_with_too_few_points_are_skipped() -> None:

@@ -3,14 +3,15 @@
 ``X(k)`` is the ``gtsam.Pose3`` ``T_map_base`` of keyframe k; ``A(j)`` the
 ``gtsam.Pose3`` ``T_map_axis`` of pipe piece j (x along the pipe axis in the
 direction of travel, origin on the axis, roll about x a gauge); ``R(j)`` the
-radius of piece j in metres as a size-1 vector value (``np.array([r])``).
+radius of piece j in metres as a size-1 vector value (``np.array([r])``);
+``S(0)`` the wheel encoder's scale correction (dimensionless, size-1 vector).
 """
 
 from __future__ import annotations
 
 import gtsam
 
-__all__ = ["A", "R", "X"]
+__all__ = ["A", "R", "S", "X"]
 
 
 def X(k: int) -> int:
@@ -26,3 +27,8 @@ def A(j: int) -> int:
 def R(j: int) -> int:
     """Key of pipe piece j's radius, a size-1 vector in metres (``gtsam.symbol('r', j)``)."""
     return int(gtsam.symbol("r", j))
+
+
+def S(j: int = 0) -> int:
+    """Key of the wheel encoder's scale correction ``s`` (size-1 vector; 1 = as calibrated)."""
+    return int(gtsam.symbol("s", j))

@@ -17,13 +17,17 @@ from typing import Literal
 
 import numpy as np
 
-from pipeslam.config import PipeslamConfig, load_config
+from pipeslam.analysis import analyze
+from pipeslam.config import PipeslamConfig, config_to_yaml, load_config
 from pipeslam.errors import EstimationError, InputError
 from pipeslam.estimation.deadreckoning import DeadReckoning
 from pipeslam.estimation.slam import PipeSlam
 from pipeslam.io import find_mission_config, open_mission, resolve_mission_path
+from pipeslam.io.atomic import write_text
+from pipeslam.outputs import write_trajectory_outputs
 from pipeslam.products import RunProducts
 from pipeslam.progress import track
+from pipeslam.report import write_run_outputs
 from pipeslam.types import EncoderSample, ImuSample, Message, Role
 
 __all__ = ["METHODS", "estimate", "resolve_config", "run_mission"]
@@ -156,10 +160,12 @@ def run_mission(
     realtime: bool = False,
 ) -> RunProducts:
     """Estimate, analyse and write every output of one run into ``out_dir``."""
-    from pipeslam.outputs import write_outputs
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    write_text(out_dir / "config.yaml", f"# resolved config of the run on {mission}\n" + config_to_yaml(config))
     products = estimate(mission, config, method=method, mode=mode, realtime=realtime)
-    write_outputs(out_dir, products, config, mission=Path(mission))
+    if len(products.points_map):
+        write_run_outputs(out_dir, products, analyze(products, config), config)
+    else:
+        write_trajectory_outputs(out_dir, products)
     return products

@@ -39,7 +39,9 @@ fi
 extras=""
 [ "$job" = "test" ] && extras="[dev]"
 stamp="$venv/.pipeslam-installed$extras"
-if [ ! -f "$stamp" ] || [ "$repo/pyproject.toml" -nt "$stamp" ]; then
+# an install with the dev extras also satisfies a plain one (demo after test)
+fresh() { [ -f "$1" ] && [ ! "$repo/pyproject.toml" -nt "$1" ]; }
+if ! fresh "$stamp" && ! fresh "$venv/.pipeslam-installed[dev]"; then
   echo "setup: installing pipeslam$extras and its dependencies" >&2
   "$venv/bin/python" -m pip install -q --upgrade pip >/dev/null
   "$venv/bin/python" -m pip install -q -e "$repo$extras"

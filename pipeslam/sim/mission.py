@@ -3,8 +3,10 @@
 ``simulate_mission(scenario, seed)`` builds the pipe, the motion and the
 sensor models; :meth:`SimulatedMission.messages` then generates the records
 lazily, one second at a time (a 1 km mission never sits in memory).  Every
-random draw comes from ``numpy.random.default_rng([seed, stream, chunk])``, so
-the same seed gives the same messages however they are consumed.
+sensor draw comes from ``numpy.random.default_rng([seed, stream, chunk])``, so
+the same seed gives the same messages however they are consumed.  The pipe and
+the robot's path depend on ``pipe.seed`` only: seeds vary the sensor noise
+(and the ring's frame-time jitter) over one and the same true mission.
 """
 
 from __future__ import annotations
@@ -53,7 +55,7 @@ class SimulatedMission:
         self.scenario = scenario
         self.seed = int(seed)
         self.pipe = build_pipe(scenario.pipe, scenario.length_m)
-        self.motion = Motion(scenario.robot, self.pipe, self._rng(_MOTION, 0))
+        self.motion = Motion(scenario.robot, self.pipe, np.random.default_rng([scenario.pipe.seed, _MOTION]))
         self.imu = ImuModel(scenario.imu, self.motion, self._rng(_IMU, -1))
         self.encoder = EncoderModel(scenario.encoder, self.motion)
         self.start_ns = round(scenario.start_time_s * 1e9)

@@ -203,8 +203,9 @@ class PipeSpec(_Spec):
     anomalies : dents, obstacles and deposits.
     surface : the wall's default surface.
     end : the end of the pipe.
-    seed : seed of the random joint deflections/offsets (geometry only, independent of the
-        noise seed so Monte-Carlo runs share one pipe).
+    seed : seed of the random joint deflections/offsets and of the robot's leg speeds and
+        vibration phases (independent of the noise seed, so Monte-Carlo runs share one
+        pipe and one true path).
     """
 
     diameter_m: float = Field(default=0.3, gt=0.0)

@@ -117,7 +117,7 @@ class LidarSim(_Spec):
     points_per_second: float = Field(default=100_000.0, gt=0.0)
     frame_rate_hz: float = Field(default=10.0, gt=0.0)
     fov_deg: float = Field(default=70.4, gt=0.0, lt=180.0)
-    prism_hz: tuple[float, float] = (173.21, -113.58)
+    prism_hz: tuple[float, float] = (159.85, -286.11)
     blind_m: float = Field(default=0.05, ge=0.0)
     max_range_m: float = Field(default=30.0, gt=0.0)
     range_noise_m: float = Field(default=0.002, ge=0.0)

@@ -1,0 +1,103 @@
+"""Truth and proprioception: map frame, chainage, encoder scale/slips/ticks, IMU at standstill."""
+
+from __future__ import annotations
+
+import numpy as np
+from sim_helpers import scenario
+
+from pipeslam.config import load_config
+from pipeslam.geometry import matrix_from_quaternion, rpy_from_matrix
+from pipeslam.sim.inertial import GRAVITY
+from pipeslam.sim.mission import simulate_mission
+from pipeslam.types import Role
+
+
+def _bend_scenario():
+    return scenario(
+        pipe={"diameter_m": 0.3, "pieces": [
+            {"kind": "straight", "length_m": 1.5},
+            {"kind": "bend", "angle_deg": 45, "radius_m": 1.0, "direction_clock_deg": 270},
+            {"kind": "straight", "length_m": 1.5}],
+            "anomalies": [{"kind": "dent", "station_m": 1.0, "clock_deg": 45, "depth_m": 0.01, "length_m": 0.1}]},
+        robot={"start_m": 0.4, "travel_m": 2.6, "speed_mps": 0.3, "ramp_s": 0.5, "standstill_s": 1.0,
+               "skew_yaw_deg": 3.0, "roll_deg": 2.0, "base_height_m": 0.05},
+    )
+
+
+def test_map_frame_and_chainage_follow_the_conventions() -> None:
+    sim = simulate_mission(_bend_scenario(), seed=1)
+    traj, truth = sim.truth_trajectory, sim.truth
+    T0 = traj.T_map_base[0]
+    np.testing.assert_allclose(T0[:3, 3], 0.0, atol=1e-12)
+    assert abs(rpy_from_matrix(T0[:3, :3])[2]) < 1e-12  # yaw 0 in the map frame
+    line = np.asarray(truth["centerline"]["xyz"])
+    chain = np.asarray(truth["centerline"]["chainage_m"])
+    np.testing.assert_allclose(np.diff(chain)[:-1], 0.05, atol=1e-9)
+    assert 0 < np.diff(chain)[-1] <= 0.05 + 1e-9
+    # chainage 0 is the axis point nearest the first pose (the base rides below the axis)
+    nearest = chain[np.argmin(np.linalg.norm(line - T0[:3, 3], axis=1))]
+    assert abs(nearest) <= 0.025
+    # the 45° bend to the left: the pipe's heading changes by +45° in the map frame
+    head = np.diff(line[[-2, -1, 0, 1]], axis=0)
+    yaw_end = np.degrees(np.arctan2(head[0, 1], head[0, 0]))
+    yaw_start = np.degrees(np.arctan2(head[2, 1], head[2, 0]))
+    assert abs(yaw_end - yaw_start - 45.0) < 1e-6
+    kinds = {a["kind"]: a for a in truth["anomalies"]}
+    assert abs(kinds["dent"]["chainage_m"] - 0.6) < 1e-12
+    assert abs(kinds["bend"]["length_m"] - np.radians(45)) < 1e-12
+    assert truth["pieces"][1]["kind"] == "bend" and truth["pieces"][1]["bend_angle_deg"] == 45
+    # the truth trajectory ends at the travelled chainage
+    end = traj.T_map_base[-1, :3, 3]
+    k = np.argmin(np.linalg.norm(line - end, axis=1))
+    assert abs(chain[k] - truth["chainage_end_m"]) < 0.03
+
+
+def test_mission_yaml_is_a_valid_config_with_the_nominal_calibration() -> None:
+    sim = simulate_mission(_bend_scenario(), seed=1)
+    config = load_config(base=sim.mission_config)
+    assert config.lidar.extrinsic.xyz == tuple(sim.scenario.lidar.extrinsic.xyz)
+    assert config.encoder.ticks_per_m == sim.scenario.encoder.ticks_per_m
+    assert sim.scenario.lidar.blind_m <= config.lidar.min_range_m < 0.15 / np.sin(np.radians(35.2))
+    assert "range_noise_m" not in str(sim.mission_config)
+
+
+def test_encoder_counts_scale_error_quantisation_and_slip() -> None:
+    sc = scenario(encoder={"ticks_per_m": 1000.0, "scale_error": 0.01,
+                           "slips": [{"station_m": 0.45, "slip_m": 0.15, "duration_s": 0.5}]},
+                  robot={"start_m": 0.3, "travel_m": 0.4, "speed_mps": 0.2, "ramp_s": 0.5, "standstill_s": 0.5},
+                  lidar={"points_per_second": 2000.0})
+    sim = simulate_mission(sc, seed=2)
+    enc = [m.record for m in sim.messages() if m.role is Role.ENCODER]
+    dist = np.array([e.distance_m for e in enc])
+    assert np.all(np.diff(dist) >= 0)
+    np.testing.assert_allclose(dist * 1000.0, np.round(dist * 1000.0), atol=1e-9)  # whole ticks
+    expected = 1.01 * (sim.truth["distance_m"] + 0.15)
+    assert abs(dist[-1] - expected) <= 1e-3 + 1e-9
+    (slip,) = sim.truth["slips"]
+    assert slip["slip_m"] == 0.15 and abs(slip["t_end_s"] - slip["t_start_s"] - 0.5) < 1e-9
+    start_s = sim.start_ns * 1e-9
+    t_slip = slip["t_start_s"] - start_s
+    assert abs(float(sim.motion.station(np.array([t_slip]))[0]) - 0.45) < 0.01
+
+
+def test_imu_at_standstill_measures_gravity_and_bias() -> None:
+    sc = scenario(robot={"start_m": 0.3, "travel_m": 0.1, "speed_mps": 0.1, "ramp_s": 0.5, "standstill_s": 2.0,
+                         "roll_deg": 4.0},
+                  imu={"rate_hz": 200.0, "extrinsic": {"xyz": [0.0, 0.0, 0.0], "rpy_deg": [0.0, 0.0, 90.0]}},
+                  lidar={"points_per_second": 2000.0})
+    sim = simulate_mission(sc, seed=5)
+    still = [m.record for m in sim.messages() if m.role is Role.IMU and m.t_ns < sim.start_ns + 1_900_000_000]
+    acc = np.array([s.linear_acceleration for s in still])
+    gyro = np.array([s.angular_velocity for s in still])
+    R_W_imu = (sim.motion.pose(np.zeros(1)) @ sim.imu.T_base_imu)[0, :3, :3]
+    f_true = R_W_imu.T @ [0.0, 0.0, GRAVITY]
+    n = len(still)
+    acc_tol = 4 * sc.imu.accel_noise * np.sqrt(sc.imu.rate_hz) / np.sqrt(n)
+    gyro_tol = 4 * sc.imu.gyro_noise * np.sqrt(sc.imu.rate_hz) / np.sqrt(n)
+    np.testing.assert_allclose(acc.mean(axis=0), f_true + sim.imu.accel_bias, atol=acc_tol)
+    np.testing.assert_allclose(gyro.mean(axis=0), sim.imu.gyro_bias, atol=gyro_tol)
+    # the reported orientation: gravity-aligned (roll/pitch match up to drift and noise), yaw arbitrary
+    R_rep = matrix_from_quaternion(still[0].orientation_xyzw)
+    tilt_true = R_W_imu.T @ [0, 0, 1]
+    tilt_rep = R_rep.T @ [0, 0, 1]
+    assert np.degrees(np.arccos(np.clip(tilt_true @ tilt_rep, -1, 1))) < 0.2

@@ -43,6 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from pipeslam.errors import EstimationError
 from pipeslam.frontend.ring_circle import kasa_circle
+from pipeslam.frontend.ring_wall import wall_residuals, wall_residuals_jacobian
 
 __all__ = ["RingFit", "fit_ring", "radial_residuals"]
 
@@ -50,9 +51,9 @@ FloatArray = NDArray[np.float64]
 
 _MIN_POINTS = 6
 _MAX_DAMPING_TRIES = 6
+_COST_TOL = 1e-7  # relative χ² decrease at which LM stops (χ² ≈ n, so far below 1)
 _S2_FLOOR = 1e-18  # (1 nm)²: keeps a noiseless ring's normal equations finite
 _TO_OUTPUT = np.diag([-1.0, -1.0, 1.0, 1.0, 2.0, 1.0, 1.0])
-_E_Y, _E_Z = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])
 
 
 @dataclass(frozen=True, slots=True)
@@ -108,58 +109,9 @@ def _params(fit: RingFit) -> FloatArray:
     )
 
 
-def _geometry(
-    p: FloatArray, points: FloatArray
-) -> tuple[FloatArray, float, FloatArray, FloatArray, FloatArray, FloatArray]:
-    """d̂ (3,), ‖d‖, q (N, 3), q·d̂ (N,), w (N, 3), φ (N,) of the axis in ``p``."""
-    d = np.array([1.0, np.tan(p[2]), np.tan(p[3])])
-    norm_d = float(np.linalg.norm(d))
-    d_hat = d / norm_d
-    q = points - np.array([0.0, p[0], p[1]])
-    s = q @ d_hat
-    w = q - s[:, None] * d_hat
-    phi = np.arctan2(w[:, 2], w[:, 1])
-    return d_hat, norm_d, q, s, w, phi
-
-
-def _residuals(p: FloatArray, points: FloatArray) -> FloatArray:
-    """e (N,): distance from the axis minus r(φ)."""
-    *_, w, phi = _geometry(p, points)
-    return np.linalg.norm(w, axis=1) - (p[4] + p[5] * np.cos(2 * phi) + p[6] * np.sin(2 * phi))
-
-
-def _residuals_jacobian(p: FloatArray, points: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """e (N,) and ∂e/∂p (N, 7).
-
-    ∂w/∂A = −(I − d̂d̂ᵀ), ∂w/∂d̂ = −((q·d̂)I + d̂qᵀ), ∂d̂/∂τ_y = (I − d̂d̂ᵀ)e_y·sec²τ_y/‖d‖;
-    ∂e = n·∂w − r′(φ)·∂φ with ∂φ = (w_y ∂w_z − w_z ∂w_y)/(w_y² + w_z²).
-    """
-    d_hat, norm_d, q, s, w, phi = _geometry(p, points)
-    rho = np.linalg.norm(w, axis=1)
-    n = w / rho[:, None]
-    k_y, k_z = (1.0 + np.tan(p[2]) ** 2) / norm_d, (1.0 + np.tan(p[3]) ** 2) / norm_d
-    cos2, sin2 = np.cos(2 * phi), np.sin(2 * phi)
-    J = np.empty((points.shape[0], 7))
-    # n ⟂ d̂, so n·∂w reduces to −n_y, −n_z, −(q·d̂)·n_y·k_y, −(q·d̂)·n_z·k_z
-    J[:, 0], J[:, 1] = -n[:, 1], -n[:, 2]
-    J[:, 2], J[:, 3] = -s * n[:, 1] * k_y, -s * n[:, 2] * k_z
-    J[:, 4], J[:, 5], J[:, 6] = -1.0, -cos2, -sin2
-    if p[5] != 0.0 or p[6] != 0.0:
-        perp_y, perp_z = _E_Y - d_hat[1] * d_hat, _E_Z - d_hat[2] * d_hat
-        dW = np.empty((points.shape[0], 4, 3))
-        dW[:, 0] = -perp_y
-        dW[:, 1] = -perp_z
-        dW[:, 2] = -k_y * (s[:, None] * perp_y + (q[:, 1] - d_hat[1] * s)[:, None] * d_hat)
-        dW[:, 3] = -k_z * (s[:, None] * perp_z + (q[:, 2] - d_hat[2] * s)[:, None] * d_hat)
-        rho_yz2 = w[:, 1] ** 2 + w[:, 2] ** 2
-        d_phi = (w[:, 1, None] * dW[:, :, 2] - w[:, 2, None] * dW[:, :, 1]) / rho_yz2[:, None]
-        J[:, :4] -= (2.0 * (p[6] * cos2 - p[5] * sin2))[:, None] * d_phi
-    return rho - (p[4] + p[5] * cos2 + p[6] * sin2), J
-
-
 def radial_residuals(fit: RingFit, points_ring: ArrayLike) -> FloatArray:
     """Signed distance (N,) of points (N, 3) in the ring frame from the fitted wall, + outward (m)."""
-    return _residuals(_params(fit), np.asarray(points_ring, dtype=float))
+    return wall_residuals(_params(fit), np.asarray(points_ring, dtype=float))
 
 
 def _solve(
@@ -174,12 +126,12 @@ def _solve(
     mean, info = prior[0][active], prior[1][active]
 
     def total(q: FloatArray) -> float:
-        e = _residuals(q, points)
+        e = wall_residuals(q, points)
         return float((e @ e) / s2 + (info * (q[active] - mean) ** 2).sum())
 
     cost, lam = total(p), 1e-3
     for _ in range(max_iterations):
-        e, J = _residuals_jacobian(p, points)
+        e, J = wall_residuals_jacobian(p, points)
         J = J[:, active]
         H = J.T @ J / s2 + np.diag(info)
         g = J.T @ e / s2 + info * (p[active] - mean)
@@ -194,7 +146,7 @@ def _solve(
             break  # no descent left: at the minimum to rounding
         p, decrease, cost = new, cost - new_cost, new_cost
         lam = max(lam / 10.0, 1e-9)
-        if decrease <= 1e-10 * max(cost, 1.0):
+        if decrease <= _COST_TOL * max(cost, 1.0):
             break
     return p, cost
 
@@ -254,19 +206,13 @@ def fit_ring(
         p0 = _params(init)
         p0[~active] = 0.0
     prior = (mean, info)
-    e0 = _residuals(p0, points)
-    p, _ = _solve(p0, points, max(float(e0 @ e0) / n, _S2_FLOOR), prior, active, max_iterations)
-    e = _residuals(p, points)
-    s2 = max(float(e @ e) / (n - k), _S2_FLOOR)
-    p, cost = _solve(p, points, s2, prior, active, max_iterations)
-    modes = [(cost, p)]
-    if multistart:
-        modes.append(
-            _solve(_mirror(p, x_bar, mean[2:4]), points, s2, prior, active, max_iterations)[::-1]
-        )
-    if not all(np.isfinite(c) and np.all(np.isfinite(m)) for c, m in modes):
-        raise EstimationError(f"ring fit: no finite solution from {n} points")
-    p, cov_p, rms2 = _mixture(modes, points, prior, active, n - k)
+    try:
+        modes = _modes(p0, points, prior, active, n - k, max_iterations, multistart, x_bar)
+        if not all(np.isfinite(c) and np.all(np.isfinite(m)) for c, m in modes):
+            raise EstimationError(f"ring fit: no finite solution from {n} points")
+        p, cov_p, rms2 = _mixture(modes, points, prior, active, n - k)
+    except np.linalg.LinAlgError as err:
+        raise EstimationError(f"ring fit: singular normal equations from {n} points") from err
     cov = _TO_OUTPUT @ cov_p @ _TO_OUTPUT.T
     cov = 0.5 * (cov + cov.T)
     return RingFit(
@@ -280,6 +226,33 @@ def fit_ring(
         ovality_cs_m=p[5:7].copy(),
         covariance_full=cov,
     )
+
+
+def _modes(
+    p0: FloatArray,
+    points: FloatArray,
+    prior: tuple[FloatArray, FloatArray],
+    active: NDArray[np.bool_],
+    dof: int,
+    max_iterations: int,
+    multistart: bool,
+    x_bar: float,
+) -> list[tuple[float, FloatArray]]:
+    """Local minima (χ² cost, p): from ``p0`` (solved with s² from its residuals, then again
+    with s² from the solution's), and from its mirrored tilt when ``multistart``."""
+    e0 = wall_residuals(p0, points)
+    n = points.shape[0]
+    p, _ = _solve(p0, points, max(float(e0 @ e0) / n, _S2_FLOOR), prior, active, max_iterations)
+    e = wall_residuals(p, points)
+    s2 = max(float(e @ e) / dof, _S2_FLOOR)
+    p, cost = _solve(p, points, s2, prior, active, max_iterations)
+    modes = [(cost, p)]
+    if multistart:
+        q, cost_q = _solve(
+            _mirror(p, x_bar, prior[0][2:4]), points, s2, prior, active, max_iterations
+        )
+        modes.append((cost_q, q))
+    return modes
 
 
 def _mixture(
@@ -305,7 +278,7 @@ def _mixture(
     cov = np.zeros((7, 7))
     rms2 = 0.0
     for wj, pj in zip(w, params, strict=True):
-        e, J = _residuals_jacobian(pj, points)
+        e, J = wall_residuals_jacobian(pj, points)
         s2 = max(float(e @ e) / dof, _S2_FLOOR)
         Ja = J[:, active]
         cov_j = np.zeros((7, 7))

@@ -81,19 +81,22 @@ def test_too_few_points_is_an_estimation_error() -> None:
         fit_ring(np.ones((4, 3)))
     with pytest.raises(EstimationError, match=r"shape \(N, 3\), got \(5, 2\)"):
         fit_ring(np.ones((5, 2)))
+    with pytest.raises(EstimationError, match=r"ring fit: .* from 10 points"):
+        fit_ring(np.ones((10, 3)))  # all on the axis: no wall to fit
 
 
-def test_residual_jacobian_matches_central_differences() -> None:
-    from pipeslam.frontend.ring_fit import _residuals, _residuals_jacobian
+@pytest.mark.parametrize("ovality_cs", [(0.0, 0.0), (0.001, -0.0007)], ids=["circular", "oval"])
+def test_residual_jacobian_matches_central_differences(ovality_cs: tuple[float, float]) -> None:
+    from pipeslam.frontend.ring_wall import wall_residuals, wall_residuals_jacobian
 
     rng = np.random.default_rng(11)
     points = rng.normal(0.0, 0.05, (40, 3)) + np.array([0.05, 0.0, 0.0])
-    p = np.array([0.004, -0.002, 0.07, -0.05, 0.06, 0.001, -0.0007])
-    _, J = _residuals_jacobian(p, points)
+    p = np.array([0.004, -0.002, 0.07, -0.05, 0.06, *ovality_cs])
+    _, J = wall_residuals_jacobian(p, points)
     h = 1e-7
     numeric = np.stack(
         [
-            (_residuals(p + h * e, points) - _residuals(p - h * e, points)) / (2 * h)
+            (wall_residuals(p + h * e, points) - wall_residuals(p - h * e, points)) / (2 * h)
             for e in np.eye(7)
         ],
         axis=1,

@@ -6,11 +6,12 @@ Per frame (:meth:`RingFrontend.process`), a recipe:
    ``frontend.ring.min_valid_points`` triangulated points, counting them;
 2. centre-correct and triangulate the radii with their r_c-noise covariances
    (:mod:`pipeslam.frontend.ring_triangulation`);
-3. robust frame fit: RANSAC circle in the y–z plane, then the cylinder fit on
-   its inliers (:mod:`pipeslam.frontend.ring_fit`);
-4. flag outward stretches (reflections, rejected) and inward stretches
-   (obstacles, kept) against that fit and the previous frames' fits
-   (:mod:`pipeslam.frontend.ring_reflections`);
+3. robust frame fit: RANSAC circle in the y–z plane (band: the wall band
+   floor or k σ of the points' noise), then the cylinder fit on its inliers
+   (:mod:`pipeslam.frontend.ring_fit`);
+4. in ring order (by image angle), flag outward segments (reflections,
+   rejected) and inward stretches (obstacles, kept) against that fit and the
+   previous frames' fits (:mod:`pipeslam.frontend.ring_reflections`);
 5. refit the cylinder on the remaining wall points, with the tilt prior
    taken from the mounting (the pipe axis ≈ the base x axis).
 
@@ -160,7 +161,10 @@ class RingFrontend:
         angles = centre_correct(frame.radii_px, frame.angles_rad, self.calib.center_px)[1][valid]
         none = np.zeros(n, dtype=bool)
         try:
-            _, _, inliers = robust_circle(points[:, 1:], band_m=s.deviation_min_m)
+            # the RANSAC band: the wall band floor, or k σ of the points' radial noise
+            sigma_radial = float(np.median(np.sqrt(cov[:, 1, 1] + cov[:, 2, 2])))
+            band = max(s.deviation_min_m, s.deviation_sigma * sigma_radial)
+            _, _, inliers = robust_circle(points[:, 1:], band_m=band)
             previous = self._history[-1] if self._history else None
             rough = self._fit(points[inliers], previous, multistart=previous is None)
             e = radial_residuals(rough, points)
@@ -170,7 +174,11 @@ class RingFrontend:
                 if self._history and s.history_frames > 0
                 else None
             )
-            reflection, inward = reject_reflections(e, t, history_residual_m=history)
+            order = np.argsort(angles, kind="stable")  # ring order around the image
+            reflection, inward = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+            reflection[order], inward[order] = reject_reflections(
+                e[order], t, history_residual_m=None if history is None else history[:, order]
+            )
             wall = ~(reflection | inward)
             fit = self._fit(points[wall], rough, multistart=True)
         except EstimationError:

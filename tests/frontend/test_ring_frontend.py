@@ -151,3 +151,15 @@ def test_missing_calibration_is_a_config_error() -> None:
         ConfigError, match=r"ring\.focal_px: required to process a laser-ring stream"
     ):
         RingFrontend(PipeslamConfig())
+
+
+def test_ring_order_comes_from_the_angles_not_the_array_order() -> None:
+    rng = np.random.default_rng(9)
+    frame = _frame(0, rng, radius=_radius_with(reflection=True, obstacle=False))
+    perm = rng.permutation(N_ANGLES)
+    shuffled = RingFrame(0, frame.radii_px[perm], frame.angles_rad[perm])
+    m = RingFrontend(ring_config()).process(shuffled)
+    assert m is not None and m.fit is not None
+    truth = np.zeros(N_ANGLES, dtype=bool)
+    truth[REFLECTION] = True
+    np.testing.assert_array_equal(m.reflection_mask, truth[perm])

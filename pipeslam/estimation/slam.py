@@ -298,10 +298,11 @@ class PipeSlam:
             self._last_fit = None
             return
         self._last_fit = fit
+        # sigmas at the fit's own axis point (nearest the inliers' centroid); the factor
+        # carries them to the axis origin it uses
         cov = fit.covariance * self._est.axis_sigma_scale**2
-        lever = float(np.linalg.norm(np.cross(fit.point, fit.direction)))  # base origin to the fitted point
         sig_dir = float(np.sqrt(0.5 * (cov[3, 3] + cov[4, 4])))
-        sig_off = float(np.sqrt(0.5 * (cov[0, 0] + cov[1, 1]) + (lever * sig_dir) ** 2))
+        sig_off = float(np.sqrt(0.5 * (cov[0, 0] + cov[1, 1])))
         d_base = fit.direction if fit.direction[0] >= 0 else -fit.direction
         d_map = T_init[:3, :3] @ d_base
         piece, is_new = self._pieces.assign(d_map, fit.radius_m, distance)

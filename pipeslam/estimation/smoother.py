@@ -45,6 +45,15 @@ class SmootherResult:
     values: gtsam.Values
 
 
+def _isam2_params(relinearize_skip: int) -> gtsam.ISAM2Params:
+    """iSAM2 settings: relinearise any variable that moved more than 1e-3 (iSAM2's
+    default 0.1 left a pipe radius 4 mm (31σ) off in a test; 1e-3 matches batch)."""
+    params = gtsam.ISAM2Params()
+    params.relinearizeSkip = relinearize_skip
+    params.setRelinearizeThreshold(1e-3)
+    return params
+
+
 def _wrap(err: RuntimeError, what: str) -> EstimationError:
     return EstimationError(f"{what}: {err} (a direction the data leaves unconstrained needs a factor)")
 
@@ -55,8 +64,7 @@ class BatchSmoother:
     mode = "batch"
 
     def __init__(self, relinearize_skip: int = 1):
-        params = gtsam.ISAM2Params()
-        params.relinearizeSkip = relinearize_skip
+        params = _isam2_params(relinearize_skip)
         self._isam = gtsam.ISAM2(params)
         self._graph = gtsam.NonlinearFactorGraph()
         self._initial = gtsam.Values()
@@ -98,8 +106,7 @@ class OnlineSmoother:
     def __init__(self, lag_m: float, relinearize_skip: int = 1):
         if lag_m <= 0:
             raise EstimationError(f"online lag must be positive, got {lag_m} m")
-        params = gtsam.ISAM2Params()
-        params.relinearizeSkip = relinearize_skip
+        params = _isam2_params(relinearize_skip)
         self._lag_m = lag_m
         self._smoother = gtsam.IncrementalFixedLagSmoother(lag_m, params)
         self._pose_stamp: dict[int, float] = {}

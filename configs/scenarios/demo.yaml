@@ -15,8 +15,8 @@ pipe:
   surface: {reflectivity: 0.45, specular: 0.05, dropout: 0.005}
 robot:
   start_m: 0.3
-  travel_m: 2.2
-  speed_mps: 0.2
+  travel_m: 2.0
+  speed_mps: 0.25
   standstill_s: 1.0
   base_height_m: 0.06
   roll_deg: 1.0

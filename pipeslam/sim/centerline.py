@@ -23,10 +23,16 @@ _Z = np.array([0.0, 0.0, 1.0])
 
 
 def cross_section_frame(tangent: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """``(e_y, e_z)`` (..., 3) of unit tangents (..., 3): ``e_y = ẑ × t`` normalised, ``e_z = t × e_y``."""
-    e_y = np.cross(_Z, tangent)
-    e_y /= np.linalg.norm(e_y, axis=-1, keepdims=True)
-    return e_y, np.cross(tangent, e_y)
+    """``(e_y, e_z)`` (..., 3) of unit tangents (..., 3): ``e_y = ẑ × t`` normalised, ``e_z = t × e_y``.
+
+    Written out: with h = √(t_x² + t_y²), e_y = (−t_y, t_x, 0)/h and
+    e_z = (−t_z t_x, −t_z t_y, h²)/h.
+    """
+    tx, ty, tz = tangent[..., 0], tangent[..., 1], tangent[..., 2]
+    h = np.hypot(tx, ty)
+    e_y = np.stack([-ty / h, tx / h, np.zeros_like(tx)], axis=-1)
+    e_z = np.stack([-tz * tx / h, -tz * ty / h, h], axis=-1)
+    return e_y, e_z
 
 
 def clock_direction(clock_rad: FloatArray, e_y: FloatArray, e_z: FloatArray) -> FloatArray:

@@ -203,16 +203,9 @@ def _multisect(pipe: Pipe, o: FloatArray, d: FloatArray, seg: NDArray[np.int64],
 
 def _finish(pipe: Pipe, o: FloatArray, d: FloatArray, t: FloatArray, hit: NDArray[np.bool_],
             seg: NDArray[np.int64], max_range_m: float) -> RayHits:
-    n = len(o)
     rng = np.where(hit, t, np.inf)
-    cos_inc = np.full(n, np.nan)
-    surface = np.full(n, -1, dtype=np.int64)
-    p = o + np.where(hit, t, 0.0)[:, None] * d
-    proj = pipe.centerline.project(p, seg)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        normal = -proj.radial / proj.rho[:, None]
-    cos_inc = np.abs(np.einsum("ij,ij->i", normal, d))
-    surface = np.where(hit, pipe.surface_index(proj.s), -1)
+    wall = np.zeros(len(o), dtype=bool)
+    denom = np.zeros(len(o))
     if pipe.end_wall_m is not None:
         c, tan, _, _ = pipe.centerline.frame(np.array([pipe.end_wall_m]))
         denom = d @ tan[0]
@@ -220,13 +213,14 @@ def _finish(pipe: Pipe, o: FloatArray, d: FloatArray, t: FloatArray, hit: NDArra
             t_wall = ((c[0] - o) @ tan[0]) / denom
         wall = (denom > 1e-9) & (t_wall > 0) & (t_wall < rng)
         rng = np.where(wall, t_wall, rng)
-        cos_inc = np.where(wall, np.abs(denom), cos_inc)
-        surface = np.where(wall, 0, surface)
-        hit = hit | wall
-    rng = np.where(hit & (rng <= max_range_m), rng, np.nan)
-    ok = np.isfinite(rng)
+    ok = np.isfinite(rng) & (rng <= max_range_m)
+    rng = np.where(ok, rng, np.nan)
     points = o + np.where(ok, rng, 0.0)[:, None] * d
     proj = pipe.centerline.project(points, seg)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cos_pipe = np.abs(np.einsum("ij,ij->i", proj.radial, d)) / proj.rho
+    cos_inc = np.where(wall, np.abs(denom), cos_pipe)
+    surface = np.where(wall, 0, pipe.surface_index(proj.s))
     return RayHits(
         range_m=rng, points=np.where(ok[:, None], points, np.nan),
         s=np.where(ok, proj.s, np.nan), clock=np.where(ok, proj.clock, np.nan),

@@ -75,11 +75,12 @@ def simulate_rings(
     gam = image_angles(spec.n_angles)
     T = pose_W_ring(np.asarray(times_s, dtype=float))
     theta = np.broadcast_to(gam, (f, spec.n_angles)).copy()
-    rounds = 1 if spec.center_px == (0.0, 0.0) else 5
-    for _ in range(rounds):
+    for _ in range(8):
         uv, _ = _radii(spec, pipe, T, theta)
-        err = np.angle(np.exp(1j * (gam - np.arctan2(uv[..., 1], uv[..., 0]))))
-        theta = theta + np.nan_to_num(err)
+        err = np.nan_to_num(np.angle(np.exp(1j * (gam - np.arctan2(uv[..., 1], uv[..., 0])))))
+        if np.abs(err).max() < 1e-9:
+            break
+        theta = theta + err
     radius = np.hypot(uv[..., 0], uv[..., 1])
     radius = radius + spec.noise_px * rng.standard_normal(radius.shape)
     gam_deg = np.degrees(gam)

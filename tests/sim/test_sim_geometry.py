@@ -31,7 +31,7 @@ def test_centred_sensor_sees_wall_at_r_over_sin_beta() -> None:
 def test_rays_out_of_open_end_miss_and_end_wall_is_hit() -> None:
     spec = {"diameter_m": 0.3, "pieces": [{"kind": "straight", "length_m": 2.0}]}
     d = np.array([[1.0, 0.0, 0.0], [np.cos(0.01), np.sin(0.01), 0.0]])
-    o = np.zeros((2, 3)) + [1.0, 0.0, 0.0]
+    o = np.array([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
     open_end = cast_rays(build_pipe(PipeSpec.model_validate(spec)), o, d, 30.0)
     assert not open_end.hit.any()
     walled = build_pipe(PipeSpec.model_validate({**spec, "end": {"kind": "wall", "distance_m": 0.5}}))

@@ -25,11 +25,15 @@ def _counts(sim) -> Counter:
     return Counter(m.role for m in sim.messages())
 
 
-@pytest.mark.parametrize("name", ["lab", "pirate", "sewer", "long", "demo", "clean"])
-def test_every_scenario_reads_back(name: str, tmp_path: Path) -> None:
+SCENARIOS = ["lab", "pirate", "sewer", "long", "demo", "clean"]
+CASES = [(n, f) for n in SCENARIOS for f in ("ros1", "ros2", "mcap", "logs")
+         if f != "logs" or load_scenario(n).sensor == "ring"]
+
+
+@pytest.mark.parametrize(("name", "fmt"), CASES)
+def test_every_scenario_reads_back(name: str, fmt: str, tmp_path: Path) -> None:
     sc = load_scenario(name, SHORT)
     expected = _counts(simulate_mission(sc, seed=1))
-    fmt = {"lab": "ros1", "pirate": "logs", "sewer": "mcap", "long": "ros2", "demo": "ros2", "clean": "mcap"}[name]
     out = write_simulation(sc, tmp_path / name, seed=1, fmt=fmt)
     with open_mission(out) as mission:
         roles = {s.role: s.count for s in mission.streams if s.role is not Role.UNUSED}
@@ -53,7 +57,7 @@ def test_ring_mission_in_every_format_keeps_the_radii(fmt: str, tmp_path: Path) 
         back = [m.record for m in mission.messages({Role.RING})]
     assert len(back) == len(rings)
     for a, b in zip(rings, back, strict=True):
-        assert a.t_ns == b.t_ns or fmt == "logs" and abs(a.t_ns - b.t_ns) < 1000
+        assert a.t_ns == b.t_ns or (fmt == "logs" and abs(a.t_ns - b.t_ns) < 1000)
         np.testing.assert_array_equal(np.isnan(a.radii_px), np.isnan(b.radii_px))
         np.testing.assert_allclose(a.radii_px, b.radii_px, atol=1e-3, equal_nan=True)
 

@@ -66,7 +66,7 @@ def test_ring_imperfections_shadows_noise_and_dark_frames() -> None:
     dark = [f for f in noisy if not f.valid.any()]
     lit = [(c, f) for c, f in zip(clean, noisy, strict=True) if f.valid.any()]
     assert 0 < len(dark) < 15
-    for c, f in lit:
+    for _, f in lit:
         assert not f.valid[shadow].any() and f.valid[~shadow].all()
     diff = np.concatenate([f.radii_px[~shadow] - c.radii_px[~shadow] for c, f in lit])
     assert abs(np.std(diff) - 0.2) < 0.02

@@ -26,7 +26,9 @@ Depth is the mean of the cell medians over the component's top (smoothed
 value ≥ 95 % of the peak); for a dent the peak of a quadric fitted around its
 deepest point, for a deposit the median along its deepest line.  Position is
 the peak-weighted centroid (dents, obstacles) or the middle of the extent
-(the rest).  Outward depths are negative.
+(the rest).  Outward depths are negative.  An inward component whose depth
+estimate falls below ``detect_depth_m``, or that holds too few points to be
+significant (see :func:`detect_wall_anomalies`), is noise and is dropped.
 """
 
 from __future__ import annotations
@@ -125,7 +127,7 @@ def _component(
     centre = _circular_mean_deg(clock, w + 1e-12)
     rel = _wrap(clock - centre)
     top = (value >= 0.95 * peak) & np.isfinite(raw)
-    half = value >= 0.5 * peak
+    half = value >= 0.5 * peak if peak > 0 else np.ones(len(value), dtype=bool)
     s_cells = grid.s0_m + (rows + 0.5) * grid.step_m
     return {
         "start": grid.s0_m + rows.min() * grid.step_m,
@@ -181,9 +183,14 @@ def _fill(sharp: FloatArray) -> float:
 
 
 def detect_wall_anomalies(
-    grid: WallGrid, cfg: AnalysisConfig
+    grid: WallGrid, cfg: AnalysisConfig, point_sigma_m: float
 ) -> tuple[list[Anomaly], BoolArray, float]:
     """Anomalies on the unrolled wall (see module docstring).
+
+    ``point_sigma_m`` is the robust spread of single points' deviations; an
+    inward component must also be significant: peak · √n / σ_point ≥
+    ``noise_factor`` with n the points in its cells at or above half its
+    (smoothed) peak.
 
     Returns the anomalies, the (S, C) mask of cells that belong to a reported
     or outward component (dilated by one cell; for masking the reference
@@ -226,6 +233,10 @@ def detect_wall_anomalies(
         depth = c["quadric"] if kind == "dent" and np.isfinite(c["quadric"]) else c["top"]
         if kind == "deposit":
             depth = _bed_depth(grid, rows, cols, clock)
+        n_half = grid.count[rows, cols][g[rows, cols] >= 0.5 * c["peak"]].sum()
+        significant = c["peak"] * np.sqrt(n_half) >= cfg.noise_factor * point_sigma_m
+        if not (depth >= cfg.detect_depth_m and significant):
+            continue  # the smoothed peak was noise (NaN depth included)
         found.append(
             Anomaly(
                 kind,
@@ -242,7 +253,7 @@ def detect_wall_anomalies(
 
     outward = (np.nan_to_num(g, nan=np.inf) < -low) | hole
     lab, n = label_wrapped(outward)
-    depth_out = np.where(np.isfinite(g), -g, 1.0)
+    depth_out = np.where(hole | ~np.isfinite(g), 1.0, -g)
     for k in range(1, n + 1):
         rows, cols = np.nonzero(lab == k)
         v = depth_out[rows, cols]

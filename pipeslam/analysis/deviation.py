@@ -49,7 +49,8 @@ class WallGrid:
 
     ``sharp_m`` is the cell medians after a 3-cell median filter around the
     clock (isolated outlier cells removed, edges kept); ``smoothed_m`` its
-    normalised Gaussian smoothing (σ = 0.7 rows × 1 column).
+    normalised Gaussian smoothing (σ = 0.7 rows × 1 column), each cell
+    weighted by its count over the median count (capped at 1).
 
     Row i spans chainage ``s0_m + i·step_m`` … ``+ step_m``; column j spans
     clock ``j·clock_step_deg`` … ``+ clock_step_deg``.  ``support`` (S, C) is the
@@ -156,9 +157,12 @@ def wall_grid(
     modes = ("nearest", "wrap")
     padded = np.pad(np.where(occupied, med, 0.0), ((0, 0), (1, 1)), mode="wrap")
     sharp = median_filter(padded, size=(1, 3), mode="nearest")[:, 1:-1]
-    num = gaussian_filter(np.where(occupied, sharp, 0.0), (0.7, 1.0), mode=modes)
-    den = gaussian_filter(occupied.astype(float), (0.7, 1.0), mode=modes)
+    full = max(float(np.median(count[occupied])), 1.0) if np.any(occupied) else 1.0
+    weight = np.clip(count / full, 0.0, 1.0)
+    num = gaussian_filter(np.where(occupied, sharp * weight, 0.0), (0.7, 1.0), mode=modes)
+    den = gaussian_filter(weight, (0.7, 1.0), mode=modes)
     smoothed = np.where(den > 0.05, num / np.maximum(den, 1e-12), np.nan)
+    support = gaussian_filter(occupied.astype(float), (0.7, 1.0), mode=modes)
     return WallGrid(
         s0_m=s0,
         step_m=step_m,
@@ -167,5 +171,5 @@ def wall_grid(
         smoothed_m=smoothed,
         sharp_m=np.where(occupied, sharp, np.nan),
         count=count,
-        support=den,
+        support=support,
     )

@@ -129,7 +129,11 @@ def analyze(products: RunProducts, config: PipeslamConfig) -> PipeAnalysis:
             step_m=cfg.grid_step_m,
             clock_step_deg=cfg.grid_clock_deg,
         )
-        wall, flagged, sigma = detect_wall_anomalies(grid, cfg)
+        clean = deviation[mask & np.isfinite(deviation)]
+        point_sigma = (
+            float(1.4826 * np.median(np.abs(clean - np.median(clean)))) if clean.size else 0.0
+        )
+        wall, flagged, sigma = detect_wall_anomalies(grid, cfg, point_sigma)
         i, j = _cell_of(grid, wc.chainage_m, wc.clock_deg)
         mask = ~flagged[i, j]
     bends = detect_bends(cl, cfg)

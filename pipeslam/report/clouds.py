@@ -84,17 +84,18 @@ def write_ply(path: Path, points_map: FloatArray, deviation_m: FloatArray, rgb: 
 
 
 def write_pcd(path: Path, points_map: FloatArray, deviation_m: FloatArray, rgb: ByteArray) -> Path:
-    """Binary PCD v0.7 with x y z (F8), deviation_m (F4) and packed rgb (F4, PCL convention)."""
+    """Binary PCD v0.7: x y z (F4 — what PCD readers such as Open3D accept), deviation_m (F4),
+    rgb packed 0x00RRGGBB (U4)."""
     packed = (rgb[:, 0].astype(np.uint32) << 16) | (rgb[:, 1].astype(np.uint32) << 8) | rgb[:, 2]
     rec = np.empty(
         len(points_map),
-        dtype=[("x", "<f8"), ("y", "<f8"), ("z", "<f8"), ("d", "<f4"), ("rgb", "<u4")],
+        dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("d", "<f4"), ("rgb", "<u4")],
     )
     rec["x"], rec["y"], rec["z"] = points_map.T
     rec["d"], rec["rgb"] = deviation_m, packed
     header = (
-        "# .PCD v0.7 - pipeslam map\nVERSION 0.7\nFIELDS x y z deviation_m rgb\nSIZE 8 8 8 4 4\n"
-        f"TYPE F F F F F\nCOUNT 1 1 1 1 1\nWIDTH {len(rec)}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\n"
+        "# .PCD v0.7 - pipeslam map\nVERSION 0.7\nFIELDS x y z deviation_m rgb\nSIZE 4 4 4 4 4\n"
+        f"TYPE F F F F U\nCOUNT 1 1 1 1 1\nWIDTH {len(rec)}\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\n"
         f"POINTS {len(rec)}\nDATA binary\n"
     )
     with atomic_write(path, "wb") as fh:

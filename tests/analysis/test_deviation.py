@@ -114,5 +114,5 @@ def test_bad_inputs_raise_with_the_shape_named():
         build_centerline(np.zeros((3, 3)), np.zeros((10, 3)))
     rng = np.random.default_rng(0)
     scattered = rng.uniform(-50, 50, (100, 3))
-    with pytest.raises(EstimationError, match="slices of 0.1 m hold 30 map points"):
+    with pytest.raises(EstimationError, match=r"slices of 0\.1 m hold 30 map points"):
         build_centerline(np.array([[0.0, 0, 0], [1.0, 0, 0]]), scattered)

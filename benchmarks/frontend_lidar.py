@@ -1,0 +1,91 @@
+"""Milliseconds and points per keyframe of the LiDAR front end, stage by stage.
+
+Run: ``.venv/bin/python benchmarks/frontend_lidar.py [--scenario lab] [--scans 60] [--seed 1]``.
+Simulates the first ``--scans`` LiDAR frames of a scenario (fixed seed), runs
+:class:`pipeslam.frontend.lidar.LidarFrontend` on them with the true motion as
+the prediction, and prints, per keyframe on average: frames, raw points,
+kept points, wall points, the time of the per-scan work (preprocess + deskew)
+and of the keyframe work (local fit, registration), and the statistical
+outlier removal of open3d against the cKDTree version on the same scans.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import time
+from collections import defaultdict
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import open3d as o3d
+
+import pipeslam.frontend.lidar as lidar_stage
+from pipeslam.config import load_config
+from pipeslam.frontend.lidar import LidarFrontend
+from pipeslam.frontend.lidar_preprocess import statistical_outlier_mask
+from pipeslam.sim import load_scenario, simulate_mission
+from pipeslam.types import Role
+
+
+def _timed(store: dict[str, np.ndarray], name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        start = np.array([time.perf_counter(), time.process_time()])
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            store[name] += np.array([time.perf_counter(), time.process_time()]) - start
+
+    return wrapper
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="lab")
+    parser.add_argument("--scans", type=int, default=60)
+    parser.add_argument("--seed", type=int, default=1)
+    args = parser.parse_args()
+
+    sim = simulate_mission(load_scenario(args.scenario), seed=args.seed)
+    scans = list(
+        itertools.islice((m.record for m in sim.messages() if m.role == Role.LIDAR), args.scans)
+    )
+    config = load_config(base=sim.mission_config)
+
+    spent: dict[str, np.ndarray] = defaultdict(lambda: np.zeros(2))
+    for name in ("preprocess_scan", "deskew_to_odom", "fit_local_pipe", "register"):
+        setattr(lidar_stage, name, _timed(spent, name, getattr(lidar_stage, name)))
+    frontend = LidarFrontend(config)
+    start = np.array([time.perf_counter(), time.process_time()])
+    keyframes = [kf for s in scans if (kf := frontend.add_scan(s, sim.truth_pose)) is not None]
+    total = np.array([time.perf_counter(), time.process_time()]) - start
+    n = max(len(keyframes), 1)
+
+    print(f"{args.scenario} seed {args.seed}: {len(scans)} scans -> {len(keyframes)} keyframes")
+    print(f"  frames/keyframe        {np.mean([k.n_frames for k in keyframes]):8.1f}")
+    print(f"  raw points/keyframe    {sum(len(s) for s in scans) / n:8.0f}")
+    print(f"  kept points/keyframe   {np.mean([len(k.points_base) for k in keyframes]):8.0f}")
+    print(f"  wall points/keyframe   {np.mean([k.wall_mask.sum() for k in keyframes]):8.0f}")
+    print("  ms per keyframe          wall      cpu (all threads)")
+    for name, seconds in [*spent.items(), ("total", total)]:
+        print(f"  {name:<22} {1e3 * seconds[0] / n:8.1f} {1e3 * seconds[1] / n:8.1f}")
+
+    ours, theirs = np.zeros(2), np.zeros(2)
+    for s in scans[:20]:
+        t0 = np.array([time.perf_counter(), time.process_time()])
+        statistical_outlier_mask(s.points, 16, 3.0)
+        t1 = np.array([time.perf_counter(), time.process_time()])
+        o3d.geometry.PointCloud(o3d.utility.Vector3dVector(s.points)).remove_statistical_outlier(
+            16, 3.0
+        )
+        t2 = np.array([time.perf_counter(), time.process_time()])
+        ours, theirs = ours + (t1 - t0), theirs + (t2 - t1)
+    print(
+        f"  outlier removal per scan (wall/cpu ms): cKDTree {1e3 * ours[0] / 20:.1f}/{1e3 * ours[1] / 20:.1f}, "
+        f"open3d {1e3 * theirs[0] / 20:.1f}/{1e3 * theirs[1] / 20:.1f}"
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -94,7 +94,13 @@ def voxel_downsample_indexed(
     if voxel_m <= 0 or len(points) == 0:
         return points, np.arange(len(points))
     keys = np.floor(points / voxel_m).astype(np.int64)
-    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    keys -= keys.min(axis=0)
+    extent = keys.max(axis=0) + 1
+    if float(np.prod(extent.astype(float))) < 2.0**62:  # one int64 per voxel: a 1-D unique is fast
+        linear = (keys[:, 0] * extent[1] + keys[:, 1]) * extent[2] + keys[:, 2]
+        _, inverse, counts = np.unique(linear, return_inverse=True, return_counts=True)
+    else:
+        _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
     inverse = inverse.ravel()
     sums = np.zeros((len(counts), 3))
     np.add.at(sums, inverse, points)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_ring_sim import PIPE_RADIUS_M, cast_ring, ring_config
+from test_ring_forward_model import PIPE_RADIUS_M, cast_ring, ring_config
 
 from pipeslam.errors import EstimationError
 from pipeslam.frontend.ring import RingCalibration, fit_ring, triangulate

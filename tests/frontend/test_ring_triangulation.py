@@ -1,10 +1,10 @@
-"""Ring triangulation against the independent forward model (test_ring_sim)."""
+"""Ring triangulation against the independent forward model (test_ring_forward_model)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_ring_sim import PIPE_RADIUS_M, cast_ring, distance_to_axis, ring_config
+from test_ring_forward_model import PIPE_RADIUS_M, cast_ring, distance_to_axis, ring_config
 
 from pipeslam.config import RingConfig
 from pipeslam.errors import ConfigError, InputError

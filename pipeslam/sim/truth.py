@@ -28,7 +28,7 @@ def pieces_truth(pipe: Pipe, origin_m: float) -> list[dict[str, Any]]:
         bend = isinstance(spec, BendSpec)
         out.append({
             "index": i, "kind": spec.kind,
-            "start_m": float(row[0] - origin_m), "end_m": float(row[1] - origin_m),
+            "start_m": round(float(row[0] - origin_m), 9), "end_m": round(float(row[1] - origin_m), 9),
             "diameter_m": float(2 * row[2]), "diameter_end_m": float(2 * row[3]),
             "ovality": float(row[4]), "ovality_clock_deg": float(np.degrees(row[5]) % 360),
             "bend_angle_deg": spec.angle_deg if bend else None,
@@ -52,7 +52,7 @@ def anomalies_truth(pipe: Pipe, origin_m: float, end_kind: str) -> list[dict[str
     out: list[dict[str, Any]] = []
 
     def add(kind: str, station: float, clock: float, depth: float, length: float, width: float, **extra: Any) -> None:
-        out.append({"kind": kind, "chainage_m": float(station - origin_m), "clock_deg": float(clock % 360),
+        out.append({"kind": kind, "chainage_m": round(float(station - origin_m), 9), "clock_deg": float(clock % 360),
                     "depth_m": float(depth), "length_m": float(length), "width_deg": float(width), **extra})
 
     for a in pipe.anomalies:

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
 
@@ -34,19 +35,24 @@ from pipeslam.geometry import (
 from pipeslam.types import EncoderSample, ImuSample, RingFrame
 
 __all__ = [
+    "LOG_COLUMNS",
     "LOG_FILES",
+    "LogSummary",
     "format_time",
     "parse_time_ns",
     "read_encoder_csv",
     "read_imu_csv",
     "read_ring_csv",
     "ring_angles",
+    "scan_log",
     "write_encoder_row",
     "write_imu_row",
     "write_ring_row",
 ]
 
 LOG_FILES = ("ring.csv", "encoder.csv", "imu.csv")
+LOG_COLUMNS: dict[str, int | None] = {"ring.csv": None, "encoder.csv": 2, "imu.csv": 4}
+"""Columns per row of each log file (None: whatever the first row has)."""
 _DECIMAL = re.compile(r"(-?)(\d+)(?:\.(\d*))?")
 
 
@@ -73,8 +79,18 @@ def ring_angles(n: int) -> np.ndarray:
     return np.arange(n) * (2.0 * math.pi / n) if n else np.zeros(0)
 
 
-def _rows(path: Path, columns: int | None) -> Iterator[tuple[int, list[float]]]:
-    """(t_ns, numbers after the time) per data row; checks column counts."""
+@dataclass(frozen=True, slots=True)
+class LogSummary:
+    """What one pass of :func:`scan_log` finds: data rows, first/last time, columns per row."""
+
+    count: int
+    start_ns: int | None
+    end_ns: int | None
+    columns: int | None
+
+
+def _lines(path: Path, columns: int | None) -> Iterator[tuple[int, list[str]]]:
+    """(line number, cells) per data row: comments and a header skipped, column counts checked."""
     try:
         fh = path.open()
     except OSError as err:
@@ -85,34 +101,61 @@ def _rows(path: Path, columns: int | None) -> Iterator[tuple[int, list[float]]]:
             text = line.strip()
             if not text or text.startswith("#"):
                 continue
-            cells = [c.strip() for c in text.split(",")]
+            cells = text.split(",")
             if first:
                 first = False
                 try:
                     float(cells[0])
                 except ValueError:
-                    if columns is None or len(cells) == columns:
-                        columns = len(cells)
-                        continue
-                    raise InputError(
-                        f"{path}:{lineno}: header has {len(cells)} columns, expected {columns}"
-                    ) from None
+                    if columns is not None and len(cells) != columns:
+                        raise InputError(
+                            f"{path}:{lineno}: header has {len(cells)} columns, expected {columns}"
+                        ) from None
+                    columns = len(cells)
+                    continue
             if columns is None:
                 columns = len(cells)
             if len(cells) != columns:
                 raise InputError(f"{path}:{lineno}: {len(cells)} columns, expected {columns}")
-            try:
-                row = (parse_time_ns(cells[0]), [float(c) for c in cells[1:]])
-            except ValueError as err:
-                raise InputError(f"{path}:{lineno}: not a number ({err})") from err
-            yield row
+            yield lineno, cells
+
+
+def _time(path: Path, lineno: int, cell: str) -> int:
+    try:
+        return parse_time_ns(cell)
+    except ValueError as err:
+        raise InputError(f"{path}:{lineno}: time is not a number ({cell.strip()!r})") from err
+
+
+def scan_log(path: Path, columns: int | None) -> LogSummary:
+    """Count the data rows of a log file and read its first and last time, checking column counts.
+
+    Cheap (cells are split, not parsed); the values are checked when read.
+    """
+    count, first, last, found = 0, None, None, columns
+    for lineno, cells in _lines(path, columns):
+        if first is None:
+            first = _time(path, lineno, cells[0])
+        last, found = (lineno, cells[0]), len(cells)
+        count += 1
+    end = _time(path, last[0], last[1]) if last is not None else None
+    return LogSummary(count, first, end, found)
+
+
+def _rows(path: Path, columns: int | None) -> Iterator[tuple[int, np.ndarray]]:
+    """(t_ns, float64 values after the time) per data row."""
+    for lineno, cells in _lines(path, columns):
+        try:
+            values = np.array(cells[1:], dtype=np.float64)
+        except ValueError as err:
+            raise InputError(f"{path}:{lineno}: not a number ({err})") from err
+        yield _time(path, lineno, cells[0]), values
 
 
 def read_ring_csv(path: Path, invalid_value: float) -> Iterator[RingFrame]:
     """Ring frames of ``ring.csv``; "no laser" values become NaN."""
     angles: np.ndarray | None = None
-    for t, values in _rows(path, None):
-        r = np.array(values, dtype=np.float64)
+    for t, r in _rows(path, LOG_COLUMNS["ring.csv"]):
         if angles is None:
             if r.size == 0:
                 raise InputError(f"{path}: rows hold a time but no radii")
@@ -124,25 +167,28 @@ def read_ring_csv(path: Path, invalid_value: float) -> Iterator[RingFrame]:
 def read_encoder_csv(path: Path, ticks_per_m: float) -> Iterator[EncoderSample]:
     """Encoder samples of ``encoder.csv``: distance from the first row's ticks."""
     first: float | None = None
-    for t, (ticks,) in _rows(path, 2):
+    for t, (ticks,) in _rows(path, LOG_COLUMNS["encoder.csv"]):
         first = ticks if first is None else first
         yield EncoderSample(t_ns=t, distance_m=(ticks - first) / ticks_per_m)
 
 
 def read_imu_csv(path: Path) -> Iterator[ImuSample]:
     """Orientation-only IMU samples of ``imu.csv`` (degrees → Hamilton quaternion)."""
-    for t, rpy_deg in _rows(path, 4):
+    for t, rpy_deg in _rows(path, LOG_COLUMNS["imu.csv"]):
         q = quaternion_from_matrix(matrix_from_rpy(np.radians(rpy_deg)))
         yield ImuSample(t_ns=t, orientation_xyzw=q, angular_velocity=None, linear_acceleration=None)
 
 
 def write_ring_row(fh: IO[str], frame: RingFrame, invalid_value: float, header: bool) -> None:
-    """One ``ring.csv`` row (and the header line first when ``header``); NaN → sentinel."""
+    """One ``ring.csv`` row (and the header line first when ``header``); NaN → sentinel.
+
+    Radii are written with 4 decimals (1e-4 px, far below any ring detector's noise).
+    """
     n = frame.radii_px.shape[0]
     if header:
         fh.write("t," + ",".join(f"r_{i}" for i in range(n)) + "\n")
     r = np.where(np.isfinite(frame.radii_px), frame.radii_px, invalid_value)
-    fh.write(format_time(frame.t_ns) + "," + ",".join(repr(float(v)) for v in r) + "\n")
+    fh.write(format_time(frame.t_ns) + "," + ",".join(["%.4f"] * n) % tuple(r.tolist()) + "\n")
 
 
 def write_encoder_row(fh: IO[str], sample: EncoderSample, ticks_per_m: float, header: bool) -> None:

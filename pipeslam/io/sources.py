@@ -204,6 +204,7 @@ class LogSource:
 
     def __init__(self, path: Path) -> None:
         self.path = path
+        self.summaries: dict[str, logs.LogSummary] = {}
 
     def close(self) -> None:
         """Nothing stays open between iterations."""
@@ -217,15 +218,14 @@ class LogSource:
         return logs.read_imu_csv(file)
 
     def topics(self) -> list[TopicEntry]:
-        default = PipeslamConfig()
-        return [
-            (
-                name,
-                f"{self.MSGTYPE}:{name.removesuffix('.csv')}",
-                sum(1 for _ in self._records(name, default)),
-            )
+        self.summaries = {
+            name: logs.scan_log(self.path / name, logs.LOG_COLUMNS[name])
             for name in logs.LOG_FILES
             if (self.path / name).is_file()
+        }
+        return [
+            (name, f"{self.MSGTYPE}:{name.removesuffix('.csv')}", summary.count)
+            for name, summary in self.summaries.items()
         ]
 
     def _stream(self, name: str, config: PipeslamConfig) -> Iterator[Message]:

@@ -60,22 +60,18 @@ def _bag_notes(
 
 
 def _log_info(
-    source: LogSource, topic: str, msgtype: str, count: int, role: Role, config: PipeslamConfig
+    source: LogSource, topic: str, msgtype: str, role: Role, config: PipeslamConfig
 ) -> StreamInfo:
-    start = end = None
-    notes: list[str] = []
-    for message in source.messages({topic}, config):
-        if start is None:
-            start = message.t_ns
-            rec = message.record
-            if isinstance(rec, ImuSample):
-                notes = ["orientation only (roll, pitch, yaw in degrees), no rates"]
-            elif topic == "encoder.csv":
-                notes = [f"distance = ticks / {config.encoder.ticks_per_m} (encoder.ticks_per_m)"]
-            else:
-                notes = [f"{len(rec.radii_px)} image angles per frame"]  # type: ignore[union-attr]
-        end = message.t_ns
-    return StreamInfo(topic, msgtype, count, role, start, end, notes or ["no messages"])
+    summary = source.summaries[topic]
+    if summary.count == 0:
+        notes = ["no messages"]
+    elif topic == "imu.csv":
+        notes = ["orientation only (roll, pitch, yaw in degrees), no rates"]
+    elif topic == "encoder.csv":
+        notes = [f"distance = ticks / {config.encoder.ticks_per_m} (encoder.ticks_per_m)"]
+    else:
+        notes = [f"{(summary.columns or 1) - 1} image angles per frame"]
+    return StreamInfo(topic, msgtype, summary.count, role, summary.start_ns, summary.end_ns, notes)
 
 
 def describe_streams(
@@ -87,7 +83,7 @@ def describe_streams(
 ) -> list[StreamInfo]:
     """A :class:`StreamInfo` per topic, in topic order."""
     if isinstance(source, LogSource):
-        return [_log_info(source, t, m, n, roles[t], config) for t, m, n in topics]
+        return [_log_info(source, t, m, roles[t], config) for t, m, _ in topics]
     spans = source.spans()
     infos = []
     for topic, msgtype, count in topics:

@@ -85,8 +85,14 @@ def test_ring_sentinels_and_bad_rows(tmp_path: Path) -> None:
     (tmp_path / "ring.csv").write_text("# comment\n1.0,200,201,202,203\n2.0,200,201,202\n")
     with pytest.raises(InputError, match=r"ring\.csv:3: 4 columns, expected 5"):
         open_mission(tmp_path)
-    (tmp_path / "ring.csv").write_text("1.0,200,abc\n")
-    with pytest.raises(InputError, match=r"ring\.csv:1: not a number"):
+    (tmp_path / "ring.csv").write_text("1.0,200,201\n1.5,200,abc\n")
+    with open_mission(
+        tmp_path
+    ) as mission:  # opening only counts rows; values are checked when read
+        with pytest.raises(InputError, match=r"ring\.csv:2: not a number"):
+            list(mission.messages())
+    (tmp_path / "ring.csv").write_text("1.0,200,201\nsoon,200,201\n")
+    with pytest.raises(InputError, match=r"ring\.csv:2: time is not a number \('soon'\)"):
         open_mission(tmp_path)
 
 

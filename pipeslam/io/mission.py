@@ -101,7 +101,7 @@ class Mission:
 
     @property
     def streams(self) -> list[StreamInfo]:
-        """Every stream with its role, count, time span (bag time) and notes (one pass, cached)."""
+        """Every stream with its role, count, time span (bag receive time) and notes (computed once)."""
         if self._streams is None:
             self._streams = describe_streams(
                 self._source, self._topics, self._roles, self._ambiguous, self.config
@@ -115,7 +115,9 @@ class Mission:
         topics and no ``<role>.topic`` key.
         """
         wanted = set(_USED_ROLES if roles is None else roles)
-        for role in wanted & set(self._ambiguous):
+        unresolved = [r for r in _USED_ROLES if r in wanted and r in self._ambiguous]
+        if unresolved:
+            role = unresolved[0]
             raise ConfigError(
                 f"{self.path}: {len(self._ambiguous[role])} {role.value} topics "
                 f"({', '.join(self._ambiguous[role])}): set {role.value}.topic to one of them"

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from pipeslam.sim.centerline import CenterlineProjection
 from pipeslam.sim.pipe import Pipe
 
 __all__ = ["RayHits", "cast_rays"]
@@ -137,49 +138,51 @@ def cast_rays(pipe: Pipe, origins: FloatArray, directions: FloatArray, max_range
     return _finish(pipe, o, d, t, hit, seg, max_range_m)
 
 
-def _first_crossing(pipe: Pipe, o: FloatArray, d: FloatArray, proj0, t: FloatArray,
-                    hit: NDArray[np.bool_], seg: NDArray[np.int64]) -> None:
-    """Sample rays across inward protrusions; bisect an earlier sign change (updates t, hit in place)."""
+def _first_crossing(pipe: Pipe, o: FloatArray, d: FloatArray, proj0: CenterlineProjection,
+                    t: FloatArray, hit: NDArray[np.bool_], seg: NDArray[np.int64]) -> None:
+    """Sample rays across inward protrusions; resolve an earlier sign change (updates t, hit in place).
+
+    On the origin's local cylinder the ray's station is s(t) ≈ s0 + t·(d·τ) and
+    its distance from the axis ρ(t)² = |w⊥|² + 2t w⊥·d⊥ + t²|d⊥|²; a ray is
+    sampled at 9 stations across each protrusion it passes before its hit, where
+    it comes within the protrusion's depth (plus a quarter radius) of the wall.
+    """
     if len(pipe.features) == 0:
         return
-    rate = np.einsum("ij,ij->i", d, proj0.tangent)  # ds/dt on a straight pipe
-    # distance from the axis along the ray on the origin's local cylinder: ρ(t)² = |w⊥ + t·d⊥|²
-    w_perp = proj0.radial
+    rate = np.einsum("ij,ij->i", d, proj0.tangent)
     d_perp = d - rate[:, None] * proj0.tangent
-    samples, floors = [], []
+    ww = np.einsum("ij,ij->i", proj0.radial, proj0.radial)
+    wd = np.einsum("ij,ij->i", proj0.radial, d_perp)
+    dd = np.einsum("ij,ij->i", d_perp, d_perp)
+    s_end = proj0.s + t * rate
+    ray_ids, ts_all = [], []
     for s_min, s_max, depth in pipe.features:
+        rel = np.flatnonzero((s_end > s_min) & (proj0.s < s_max) & (rate > 1e-9))
+        if rel.size == 0:
+            continue
         s_k = np.linspace(s_min, s_max, 9)
         radius = pipe.nominal_radius(s_k)
         floor = radius - depth - 0.25 * float(radius.min())  # deeper than this the ray is far from the wall
-        with np.errstate(divide="ignore", invalid="ignore"):
-            samples.append((s_k[None, :] - proj0.s[:, None]) / rate[:, None])
-        floors.append(np.broadcast_to(floor, samples[-1].shape))
-    ts = np.concatenate(samples, axis=1)
-    floor = np.concatenate(floors, axis=1)
-    tz = np.nan_to_num(ts)
-    ww = np.einsum("ij,ij->i", w_perp, w_perp)[:, None]
-    wd = np.einsum("ij,ij->i", w_perp, d_perp)[:, None]
-    dd = np.einsum("ij,ij->i", d_perp, d_perp)[:, None]
-    rho = np.sqrt(np.maximum(ww + 2 * tz * wd + tz**2 * dd, 0.0))
-    ts = np.where((ts > 0) & (ts < t[:, None]) & np.isfinite(ts) & (rho > floor), ts, np.nan)
-    rows, cols = np.nonzero(np.isfinite(ts))
-    if rows.size == 0:
+        ts = (s_k[None, :] - proj0.s[rel, None]) / rate[rel, None]
+        rho2 = ww[rel, None] + 2 * ts * wd[rel, None] + ts**2 * dd[rel, None]
+        keep = (ts > 0) & (ts < t[rel, None]) & (rho2 > np.maximum(floor, 0.0) ** 2)
+        rows, cols = np.nonzero(keep)
+        ray_ids.append(rel[rows])
+        ts_all.append(ts[rows, cols])
+    if not ray_ids or sum(len(r) for r in ray_ids) == 0:
         return
-    p = o[rows] + ts[rows, cols, None] * d[rows]
-    _, _, f = _evaluate(pipe, p, seg[rows])
-    pos = np.full(ts.shape, np.nan)
-    pos[rows, cols] = np.where(f > 0, ts[rows, cols], np.nan)
-    neg = np.full(ts.shape, np.nan)
-    neg[rows, cols] = np.where(f < 0, ts[rows, cols], np.nan)
-    with np.errstate(invalid="ignore"):
-        first_pos = np.nanmin(np.where(np.isnan(pos), np.inf, pos), axis=1)
+    ray = np.concatenate(ray_ids)
+    ts = np.concatenate(ts_all)
+    _, _, f = _evaluate(pipe, o[ray] + ts[:, None] * d[ray], seg[ray])
+    first_pos = np.full(len(o), np.inf)
+    np.minimum.at(first_pos, ray[f > 0], ts[f > 0])
     rays = np.flatnonzero(np.isfinite(first_pos))
     if rays.size == 0:
         return
-    hi = first_pos[rays]
-    before = np.where(neg[rays] < hi[:, None], neg[rays], -np.inf)
-    lo = np.maximum(np.max(before, axis=1), 0.0)
-    t[rays] = _multisect(pipe, o[rays], d[rays], seg[rays], lo, hi)
+    last_neg = np.zeros(len(o))
+    before = (f < 0) & (ts < first_pos[ray])
+    np.maximum.at(last_neg, ray[before], ts[before])
+    t[rays] = _multisect(pipe, o[rays], d[rays], seg[rays], last_neg[rays], first_pos[rays])
     hit[rays] = True
 
 

@@ -123,12 +123,13 @@ class Pipe:
             delta = np.array([j.offset_m for j in self.joints])[kk] * has
             d_phi = clock - np.radians([j.offset_clock_deg for j in self.joints])[kk]
             r = delta * np.cos(d_phi) + np.sqrt(np.maximum(r**2 - (delta * np.sin(d_phi)) ** 2, 0.0))
-            near = np.clip(np.searchsorted(js, s), 0, len(js) - 1)
-            for cand in (near - 1, near):
+            near = np.searchsorted(js, s)
+            half = np.array([j.gap_m / 2 for j in self.joints])
+            gap_depth = np.array([j.gap_depth_m for j in self.joints])
+            for cand in (near - 1, near):  # the joints on either side of s
+                exists = (cand >= 0) & (cand < len(js))
                 c = np.clip(cand, 0, len(js) - 1)
-                half = np.array([j.gap_m / 2 for j in self.joints])[c]
-                in_gap = np.abs(s - js[c]) < half
-                r = r + in_gap * np.array([j.gap_depth_m for j in self.joints])[c]
+                r = r + (exists & (np.abs(s - js[c]) < half[c])) * gap_depth[c]
         for st, clk, rb, depth in self.junctions:
             d_phi = _wrap(clock - clk)
             inside = ((s - st) ** 2 + (R * np.sin(d_phi)) ** 2 < rb**2) & (np.cos(d_phi) > 0)

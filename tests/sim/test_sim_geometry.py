@@ -102,3 +102,33 @@ def test_bend_tighter_than_the_pipe_is_refused() -> None:
         {"kind": "straight", "length_m": 1.0}, {"kind": "bend", "angle_deg": 90, "radius_m": 0.1}]})
     with pytest.raises(ConfigError, match=r"pipe.pieces\[1\].radius_m: bend radius 0.1 m must exceed"):
         build_pipe(spec)
+
+
+def test_deposit_hits_lie_on_the_chord_plane() -> None:
+    radius, depth = 0.15, 0.03
+    pipe = build_pipe(PipeSpec.model_validate({
+        "diameter_m": 2 * radius, "pieces": [{"kind": "straight", "length_m": 4.0}],
+        "anomalies": [{"kind": "deposit", "station_m": 2.0, "clock_deg": 180, "depth_m": depth, "length_m": 1.0}],
+    }))
+    # rays from the axis at x = 1 to the invert between x = 1.9 and 2.1 (the deposit's flat middle)
+    rng = np.random.default_rng(4)
+    target = np.stack([rng.uniform(1.9, 2.1, 500), rng.uniform(-0.05, 0.05, 500), np.full(500, -radius)], axis=1)
+    origin = np.array([1.0, 0.0, 0.0])
+    d = (target - origin) / np.linalg.norm(target - origin, axis=1)[:, None]
+    hits = cast_rays(pipe, np.tile(origin, (500, 1)), d, 10.0)
+    assert hits.hit.all()
+    np.testing.assert_allclose(hits.points[:, 2], -(radius - depth), atol=1e-5)
+
+
+def test_deflected_joint_turns_the_axis_by_its_angle() -> None:
+    pipe = build_pipe(PipeSpec.model_validate({
+        "diameter_m": 0.3, "pieces": [{"kind": "straight", "length_m": 5.0}],
+        "joints": [{"station_m": 2.5, "gap_m": 0.01, "gap_depth_m": 0.01, "deflection_deg": 3.0,
+                    "deflection_clock_deg": 0.0}],
+    }))
+    _, tangent, _, _ = pipe.centerline.frame(np.array([1.0, 4.0]))
+    assert abs(np.degrees(np.arccos(tangent[0] @ tangent[1])) - 3.0) < 1e-9
+    assert tangent[1, 2] > 0  # clock 0: the next pipe points up
+    assert abs(pipe.length_m - 5.0) < 1e-12
+    # the gap: 1 cm deeper over its width, at the joint's station
+    np.testing.assert_allclose(pipe.radius(np.array([2.5, 2.49]), np.zeros(2)), [0.16, 0.15], atol=1e-12)

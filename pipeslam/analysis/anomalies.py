@@ -34,6 +34,7 @@ significant (see :func:`detect_wall_anomalies`), is noise and is dropped.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -46,7 +47,7 @@ from pipeslam.config import AnalysisConfig
 
 __all__ = ["Anomaly", "detect_wall_anomalies", "label_wrapped", "robust_sigma"]
 
-FloatArray = NDArray[np.float64]
+FloatArray = NDArray[np.floating[Any]]
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
 

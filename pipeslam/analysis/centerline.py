@@ -25,6 +25,7 @@ along travel.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,7 +38,7 @@ from pipeslam.errors import EstimationError, InputError
 
 __all__ = ["Centerline", "WallCoordinates", "build_centerline", "project_points"]
 
-FloatArray = NDArray[np.float64]
+FloatArray = NDArray[np.floating[Any]]
 IntArray = NDArray[np.int64]
 
 

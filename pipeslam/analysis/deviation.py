@@ -14,6 +14,7 @@ point, a median-filtered and a smoothed version (wrapping around the clock).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,7 +24,7 @@ from pipeslam.analysis.harmonics import HarmonicFit, evaluate, fit_harmonics, gr
 
 __all__ = ["SliceSections", "WallGrid", "fit_sections", "reference_radius", "wall_grid"]
 
-FloatArray = NDArray[np.float64]
+FloatArray = NDArray[np.floating[Any]]
 BoolArray = NDArray[np.bool_]
 
 

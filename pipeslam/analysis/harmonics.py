@@ -15,13 +15,14 @@ are solved at once from per-slice normal equations accumulated with
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 __all__ = ["HarmonicFit", "design_matrix", "evaluate", "fit_harmonics", "group_median"]
 
-FloatArray = NDArray[np.float64]
+FloatArray = NDArray[np.floating[Any]]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 

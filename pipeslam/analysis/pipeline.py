@@ -18,6 +18,7 @@ The recipe:
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,7 +46,7 @@ from pipeslam.products import RunProducts
 
 __all__ = ["PipeAnalysis", "analyze"]
 
-FloatArray = NDArray[np.float64]
+FloatArray = NDArray[np.floating[Any]]
 
 
 @dataclass(slots=True)

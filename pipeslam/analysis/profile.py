@@ -17,6 +17,7 @@ masked; :mod:`pipeslam.analysis.deviation`):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,7 +27,7 @@ from pipeslam.analysis.harmonics import design_matrix
 
 __all__ = ["PROFILE_COLUMNS", "Profile", "compute_profile"]
 
-FloatArray = NDArray[np.float64]
+FloatArray = NDArray[np.floating[Any]]
 
 PROFILE_COLUMNS = (
     "chainage_m",

@@ -16,6 +16,7 @@ segments against their cylinders, as in the LiDAR reconstruction paper.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,7 +30,7 @@ from pipeslam.products import PieceEstimate
 
 __all__ = ["Segment", "build_segments", "mission_diameter"]
 
-FloatArray = NDArray[np.float64]
+FloatArray = NDArray[np.floating[Any]]
 _MAX_FIT_POINTS = 20000
 
 
@@ -169,13 +170,13 @@ def build_segments(
             segs.append(seg)
     e2, n, m = 0.0, 0, 0
     for seg in segs:
-        if seg.kind != "straight" or seg.axis_point is None or not np.isfinite(seg.diameter_m):
+        if seg.kind != "straight" or seg.axis_point is None or seg.axis_direction is None:
             continue
-        sel = clean & (chainage_m >= seg.start_m) & (chainage_m < seg.end_m)
+        inside = clean & (chainage_m >= seg.start_m) & (chainage_m < seg.end_m)
         e = cylinder_residuals(
-            points_map[sel], seg.axis_point, seg.axis_direction, seg.diameter_m / 2
+            points_map[inside], seg.axis_point, seg.axis_direction, seg.diameter_m / 2
         )
-        e2, n, m = e2 + float(np.sum(e**2)), n + int(sel.sum()), m + 1
+        e2, n, m = e2 + float(np.sum(e**2)), n + int(inside.sum()), m + 1
     rmse = float(np.sqrt(e2 / (n - 5 * m))) if n > 5 * m else float("nan")
     return segs, rmse, notes
 

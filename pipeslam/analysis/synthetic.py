@@ -19,7 +19,7 @@ roughly what a Livox MID-70 map of a pipe shows after fusion.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,7 +30,7 @@ from pipeslam.types import Trajectory
 
 __all__ = ["SyntheticDefect", "SyntheticPipe", "make_pipe_cloud"]
 
-FloatArray = NDArray[np.float64]
+FloatArray = NDArray[np.floating[Any]]
 
 
 @dataclass(frozen=True, slots=True)
@@ -78,7 +78,7 @@ class SyntheticPipe:
             mode="batch",
             sensor="lidar",
             trajectory=Trajectory(t_ns=t_ns, T_map_base=T, covariance=cov),
-            points_map=self.points_map,
+            points_map=np.asarray(self.points_map, dtype=np.float64),
         )
 
 

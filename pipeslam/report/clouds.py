@@ -15,6 +15,7 @@ All files are written atomically.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import laspy
 import matplotlib
@@ -26,7 +27,7 @@ from pipeslam.io.atomic import atomic_path, atomic_write
 
 __all__ = ["deviation_colors", "write_las", "write_pcd", "write_ply"]
 
-FloatArray = NDArray[np.float64]
+FloatArray = NDArray[np.floating[Any]]
 ByteArray = NDArray[np.uint8]
 
 _THESIS = {"green": (0, 170, 0), "blue": (0, 70, 255), "yellow": (255, 215, 0), "red": (220, 0, 0)}

@@ -82,7 +82,7 @@ def _csv(path: Path, header: tuple[str, ...], table: np.ndarray) -> Path:
     return write_text(path, buf.getvalue().replace("nan", ""))
 
 
-def _npz(path: Path, **arrays: np.ndarray) -> Path:
+def _npz(path: Path, **arrays: Any) -> Path:
     with atomic_write(path, "wb") as fh:
         np.savez_compressed(fh, **arrays)
     return path

@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import base64
 import io
+from typing import cast
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 from matplotlib.patches import Ellipse
+from matplotlib.projections.polar import PolarAxes
 from scipy.spatial import cKDTree
 
 from pipeslam.report.runfiles import RunFiles
@@ -41,10 +41,9 @@ _KIND_COLOURS = {
 }
 
 
-def _png(fig: plt.Figure) -> str:
+def _png(fig: Figure) -> str:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90, bbox_inches="tight")
-    plt.close(fig)
     return base64.b64encode(buf.getvalue()).decode("ascii")
 
 
@@ -72,7 +71,7 @@ def pose_sigmas(run: RunFiles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return s, trans, rot
 
 
-def _ellipses(ax: plt.Axes, centres: np.ndarray, covs: np.ndarray, scale: float) -> None:
+def _ellipses(ax: Axes, centres: np.ndarray, covs: np.ndarray, scale: float) -> None:
     for c, P in zip(centres, covs, strict=True):
         if not np.all(np.isfinite(P)):
             continue
@@ -103,7 +102,8 @@ def plot_plan_side(run: RunFiles, colormap: str, range_m: float) -> str:
     )
     scale = max(1.0, round(0.25 * radius / (2 * sig_max))) if sig_max > 0 else 1.0
     every = max(1, len(pos) // 40)
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(11, 7.5))
+    fig = Figure(figsize=(11, 7.5))
+    a1, a2 = fig.subplots(2, 1)
     for ax, (u, v), label in (
         (a1, (xyz[:, 0], xyz[:, 1]), ("x [m]", "y [m]")),
         (a2, (s_pts, xyz[:, 2]), ("chainage [m]", "z [m]")),
@@ -130,7 +130,8 @@ def plot_profile(run: RunFiles) -> str:
     """Diameter with its 2σ band and the segments' diameters ± 2σ; ovality; capacity loss."""
     p = run.profile
     s, d, sd = p["chainage_m"], p["diameter_m"] * 1000, p["diameter_sigma_m"] * 1000
-    fig, (a1, a2, a3) = plt.subplots(3, 1, figsize=(11, 8), sharex=True, height_ratios=[2, 1, 1])
+    fig = Figure(figsize=(11, 8))
+    a1, a2, a3 = fig.subplots(3, 1, sharex=True, height_ratios=[2, 1, 1])
     a1.fill_between(s, d - 2 * sd, d + 2 * sd, color="tab:blue", alpha=0.3, label="±2σ (slice)")
     a1.plot(s, d, color="tab:blue", lw=1, label="mean diameter")
     a1.plot(s, p["min_diameter_m"] * 1000, color="0.5", lw=0.6, label="min / max diameter")
@@ -160,7 +161,8 @@ def plot_wall(run: RunFiles, range_m: float) -> str:
         float(w["grid_step_m"]),
         float(w["grid_clock_step_deg"]),
     )
-    fig, ax = plt.subplots(figsize=(11, 3.8))
+    fig = Figure(figsize=(11, 3.8))
+    ax = fig.subplots()
     extent = (s0, s0 + g.shape[0] * step, 360.0, 0.0)
     im = ax.imshow(
         g.T,
@@ -208,11 +210,11 @@ def plot_sections(run: RunFiles) -> str | None:
     n = len(anomaly_ids)
     cols = min(4, n)
     rows = int(np.ceil(n / cols))
-    fig = plt.figure(figsize=(3.0 * cols, 3.2 * rows))
+    fig = Figure(figsize=(3.0 * cols, 3.2 * rows))
     theta = np.radians(np.arange(0.0, 360.0, 1.0))
     for k, ai in enumerate(anomaly_ids):
         a = run.report["anomalies"][int(ai)]
-        ax = fig.add_subplot(rows, cols, k + 1, projection="polar")
+        ax = cast(PolarAxes, fig.add_subplot(rows, cols, k + 1, projection="polar"))
         ax.set_theta_zero_location("N")
         ax.set_theta_direction(-1)
         sel = w["section_index"] == k
@@ -238,7 +240,8 @@ def plot_sections(run: RunFiles) -> str | None:
 def plot_precision(run: RunFiles) -> str:
     """Each pose's 1σ along the chainage: position (axial, lateral, vertical) and attitude (roll, pitch, yaw)."""
     s, trans, rot = pose_sigmas(run)
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(11, 6), sharex=True)
+    fig = Figure(figsize=(11, 6))
+    a1, a2 = fig.subplots(2, 1, sharex=True)
     if not np.any(np.isfinite(trans)):
         for ax in (a1, a2):
             ax.text(

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from pipeslam.geometry import matrix_from_rpy, quaternion_from_matrix, so3_exp, so3_log
 from pipeslam.sim.motion import Motion
-from pipeslam.sim.scenario import EncoderSim, ImuSim
+from pipeslam.sim.scenario import EncoderSim, ImuSim, true_extrinsic
 from pipeslam.types import EncoderSample, ImuSample
 
 __all__ = ["EncoderModel", "ImuModel", "Slip"]
@@ -51,7 +51,7 @@ class ImuModel:
     def __init__(self, spec: ImuSim, motion: Motion, rng: np.random.Generator) -> None:
         self.spec = spec
         self.motion = motion
-        self.T_base_imu = spec.extrinsic.T_base_sensor
+        self.T_base_imu = true_extrinsic(spec)
         self.gyro_bias = rng.normal(0.0, spec.gyro_bias, 3)
         self.accel_bias = rng.normal(0.0, spec.accel_bias, 3)
         yaw = spec.yaw_reference_deg if spec.yaw_reference_deg is not None else rng.uniform(-180, 180)

@@ -19,13 +19,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeslam.config import load_config
-from pipeslam.geometry import invert, make_transform, matrix_from_rpy
+from pipeslam.geometry import invert, make_transform, matrix_from_rpy, rpy_from_matrix
 from pipeslam.sim.inertial import EncoderModel, ImuModel
 from pipeslam.sim.lidar import simulate_scan
 from pipeslam.sim.motion import Motion
 from pipeslam.sim.pipe import build_pipe
 from pipeslam.sim.ring import simulate_rings
-from pipeslam.sim.scenario import Scenario
+from pipeslam.sim.scenario import Scenario, true_extrinsic
 from pipeslam.sim.truth import anomalies_truth, centerline_truth, pieces_truth, straight_diameter
 from pipeslam.types import Message, Role, Trajectory
 
@@ -38,6 +38,11 @@ _ROLE_ORDER = {Role.IMU: 0, Role.ENCODER: 1, Role.RING: 2, Role.LIDAR: 3}
 
 def _xyz_rpy(ext: Any) -> dict[str, list[float]]:
     return {"xyz": [float(v) for v in ext.xyz], "rpy_deg": [float(v) for v in ext.rpy_deg]}
+
+
+def _true_xyz_rpy(sensor: Any) -> dict[str, list[float]]:
+    T = true_extrinsic(sensor)
+    return {"xyz": T[:3, 3].tolist(), "rpy_deg": np.degrees(rpy_from_matrix(T[:3, :3])).tolist()}
 
 
 class SimulatedMission:
@@ -63,7 +68,7 @@ class SimulatedMission:
         yaw0 = np.arctan2(T0[1, 0], T0[0, 0])
         self.T_map_W = invert(make_transform(matrix_from_rpy([0.0, 0.0, yaw0]), T0[:3, 3]))
         sensor = scenario.lidar if scenario.sensor == "lidar" else scenario.ring
-        self.T_base_sensor = sensor.extrinsic.T_base_sensor
+        self.T_base_sensor = true_extrinsic(sensor)
         self.frame_times_s = self._frame_times()
 
     def _rng(self, stream: int, chunk: int) -> np.random.Generator:
@@ -153,8 +158,12 @@ class SimulatedMission:
             "anomalies": anomalies_truth(self.pipe, origin, sc.pipe.end.kind),
             "slips": [{"t_start_s": sec + s.t_start_s, "t_end_s": sec + s.t_end_s, "slip_m": s.slip_m}
                       for s in self.encoder.slips],
-            "extrinsics": {"lidar": _xyz_rpy(sc.lidar.extrinsic), "imu": _xyz_rpy(sc.imu.extrinsic),
-                           "ring": _xyz_rpy(sc.ring.extrinsic)},
+            "extrinsics": {k: _true_xyz_rpy(v) for k, v in (("lidar", sc.lidar), ("imu", sc.imu), ("ring", sc.ring))},
+            "extrinsics_nominal": {"lidar": _xyz_rpy(sc.lidar.extrinsic), "imu": _xyz_rpy(sc.imu.extrinsic),
+                                   "ring": _xyz_rpy(sc.ring.extrinsic)},
+            "ring_calibration": {"focal_px": sc.ring.focal_px + sc.ring.focal_error_px,
+                                 "cone_half_angle_deg": sc.ring.cone_half_angle_deg + sc.ring.cone_half_angle_error_deg,
+                                 "baseline_m": sc.ring.baseline_m + sc.ring.baseline_error_m},
             "encoder": {"ticks_per_m": sc.encoder.ticks_per_m, "scale_error": sc.encoder.scale_error},
             "imu": {"yaw_reference_deg": self.imu.yaw_reference_deg,
                     "gyro_bias_rad_s": self.imu.gyro_bias.tolist(),

@@ -69,9 +69,15 @@ def simulate_rings(
 ) -> list[RingFrame]:
     """Ring frames captured at mission times ``times_s`` (F,), stamped ``stamps_ns``.
 
-    ``obstacle_ahead`` (F,) raises the reflection probability of those frames.
+    ``obstacle_ahead`` (F,) raises the reflection probability of those frames.  The rig is
+    simulated with its true calibration (nominal + the ``*_error`` fields).
     """
     f = len(times_s)
+    spec = spec.model_copy(update={  # the true rig
+        "focal_px": spec.focal_px + spec.focal_error_px,
+        "cone_half_angle_deg": spec.cone_half_angle_deg + spec.cone_half_angle_error_deg,
+        "baseline_m": spec.baseline_m + spec.baseline_error_m,
+    })
     gam = image_angles(spec.n_angles)
     T = pose_W_ring(np.asarray(times_s, dtype=float))
     theta = np.broadcast_to(gam, (f, spec.n_angles)).copy()

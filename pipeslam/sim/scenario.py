@@ -14,6 +14,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -32,6 +33,7 @@ __all__ = [
     "StopSpec",
     "load_scenario",
     "scenario_names",
+    "true_extrinsic",
 ]
 
 
@@ -95,7 +97,9 @@ class LidarSim(_Spec):
     ----------
     topic, msgtype : how it is recorded (``livox_ros_driver2/msg/CustomMsg`` or
         ``sensor_msgs/msg/PointCloud2``).
-    extrinsic : its pose in the base frame (``T_base_lidar``; x = boresight).
+    extrinsic : its nominal pose in the base frame (``T_base_lidar``; x = boresight),
+        what mission.yaml gets.
+    extrinsic_error : the true mounting is ``T_nominal · T_error`` (a calibration error; 0 by default).
     points_per_second, frame_rate_hz : point rate and frame rate (stamp = frame start).
     fov_deg : full circular field of view.
     prism_hz : the two prisms' rotation rates (opposite signs, incommensurate).
@@ -114,6 +118,7 @@ class LidarSim(_Spec):
     topic: str = "/livox/lidar"
     msgtype: str = "livox_ros_driver2/msg/CustomMsg"
     extrinsic: Extrinsic = Extrinsic()
+    extrinsic_error: Extrinsic = Extrinsic()
     points_per_second: float = Field(default=100_000.0, gt=0.0)
     frame_rate_hz: float = Field(default=10.0, gt=0.0)
     fov_deg: float = Field(default=70.4, gt=0.0, lt=180.0)
@@ -135,7 +140,7 @@ class RingSim(_Spec):
     Attributes
     ----------
     topic : the ``sensor_msgs/LaserScan`` topic of image radii.
-    extrinsic : ``T_base_ring`` (x along the rig's axis).
+    extrinsic : nominal ``T_base_ring`` (x along the rig's axis); extrinsic_error as for the LiDAR.
     rate_hz, jitter_ms : frame rate and the σ of the capture-time jitter.
     focal_px : pinhole focal length f_c in pixels.
     cone_half_angle_deg : laser cone half-angle α.
@@ -151,10 +156,13 @@ class RingSim(_Spec):
     reflection_width_deg, reflection_scale : the stretch's width range and the range of its
         distance factor beyond the wall.
     invalid_value : the sentinel written where no laser is seen.
+    focal_error_px, cone_half_angle_error_deg, baseline_error_m : the true rig differs from the
+        nominal calibration (what mission.yaml gets) by these (0 by default).
     """
 
     topic: str = "/ring/scan"
     extrinsic: Extrinsic = Extrinsic()
+    extrinsic_error: Extrinsic = Extrinsic()
     rate_hz: float = Field(default=15.0, gt=0.0)
     jitter_ms: float = Field(default=1.0, ge=0.0)
     focal_px: float = Field(default=600.0, gt=0.0)
@@ -171,6 +179,9 @@ class RingSim(_Spec):
     reflection_width_deg: tuple[float, float] = (10.0, 40.0)
     reflection_scale: tuple[float, float] = (1.3, 2.5)
     invalid_value: float = 100.0
+    focal_error_px: float = 0.0
+    cone_half_angle_error_deg: float = 0.0
+    baseline_error_m: float = 0.0
 
 
 class ImuSim(_Spec):
@@ -178,7 +189,7 @@ class ImuSim(_Spec):
 
     Attributes
     ----------
-    topic, extrinsic : topic and ``T_base_imu``.
+    topic, extrinsic : topic and nominal ``T_base_imu``; extrinsic_error as for the LiDAR.
     rate_hz : sample rate (100–400 Hz).
     gyro_noise, gyro_bias : white-noise density (rad/s/√Hz) and σ of the constant bias (rad/s).
     accel_noise, accel_bias : the same for the accelerometer (m/s²/√Hz, m/s²).
@@ -191,6 +202,7 @@ class ImuSim(_Spec):
 
     topic: str = "/imu/data"
     extrinsic: Extrinsic = Extrinsic()
+    extrinsic_error: Extrinsic = Extrinsic()
     rate_hz: float = Field(default=200.0, ge=1.0)
     gyro_noise: float = Field(default=0.003, ge=0.0)
     gyro_bias: float = Field(default=0.002, ge=0.0)
@@ -258,6 +270,11 @@ class Scenario(_Spec):
     ring: RingSim = RingSim()
     imu: ImuSim = ImuSim()
     encoder: EncoderSim = EncoderSim()
+
+
+def true_extrinsic(sensor: LidarSim | RingSim | ImuSim) -> np.ndarray:
+    """The sensor's true ``T_base_sensor`` (4, 4): nominal extrinsic times its error."""
+    return sensor.extrinsic.T_base_sensor @ sensor.extrinsic_error.T_base_sensor
 
 
 def _scenario_dir() -> Path:

@@ -101,3 +101,23 @@ def test_imu_at_standstill_measures_gravity_and_bias() -> None:
     tilt_true = R_W_imu.T @ [0, 0, 1]
     tilt_rep = R_rep.T @ [0, 0, 1]
     assert np.degrees(np.arccos(np.clip(tilt_true @ tilt_rep, -1, 1))) < 0.2
+
+
+def test_calibration_error_is_in_the_truth_not_in_mission_yaml() -> None:
+    sc = scenario(lidar={"points_per_second": 5000.0, "range_noise_m": 0.0, "short_noise_m": 0.0,
+                         "outlier_tagged": 0.0, "outlier_untagged": 0.0, "mixed_pixel_jump": 10.0,
+                         "extrinsic": {"xyz": [0.1, 0.0, 0.08], "rpy_deg": [0.0, 0.0, 0.0]},
+                         "extrinsic_error": {"xyz": [0.004, -0.003, 0.002], "rpy_deg": [0.3, -0.5, 0.4]}})
+    sim = simulate_mission(sc, seed=1)
+    assert sim.mission_config["lidar"]["extrinsic"]["xyz"] == [0.1, 0.0, 0.08]
+    true = sim.truth["extrinsics"]["lidar"]
+    np.testing.assert_allclose(true["xyz"], [0.104, -0.003, 0.082], atol=1e-12)
+    np.testing.assert_allclose(true["rpy_deg"], [0.3, -0.5, 0.4], atol=1e-9)
+    scan = next(m.record for m in sim.messages() if m.role is Role.LIDAR)
+    t = (scan.t_ns + scan.point_offset_ns - sim.start_ns) * 1e-9
+    T_base = sim.motion.pose(t)
+    for T_base_lidar, on_wall in ((sim.T_base_sensor, True), (sc.lidar.extrinsic.T_base_sensor, False)):
+        T = T_base @ T_base_lidar
+        p = np.einsum("nij,nj->ni", T[:, :3, :3], scan.points) + T[:, :3, 3]
+        err = np.abs(np.hypot(p[:, 1], p[:, 2]) - 0.15).max()
+        assert (err < 1e-6) == on_wall

@@ -153,7 +153,13 @@ class LidarFrontend:
 
         prior = None if self._last is None else self._last.fit
         fit, labels = fit_local_pipe(
-            points, sigma_for(prior), cfg, init=prior, radius_range=self._radius_range
+            points,
+            sigma_for(prior),
+            cfg,
+            init=prior,
+            radius_range=self._radius_range,
+            sensor_base=self.T_base_lidar[:3, 3],
+            max_range_m=self.config.lidar.max_range_m,
         )
         sigma = sigma_for(fit)
         keyframe = LidarKeyframe(

@@ -20,7 +20,8 @@ are labelled
 Shape: ``bend`` when the off-wall points hold a second cylinder of similar
 radius (0.7–1.4 R, robust fit) whose axis is more than ``bend_angle_deg``
 from the first (its inliers are pipe surface, never debris); ``end`` when at least ``end_fraction`` of the
-points lie beyond the end; ``junction`` when the wall has an opening: a clock
+points lie beyond the end of the wall's coverage, or the wall stops there
+abruptly well inside the range gate (an open end into nothing); ``junction`` when the wall has an opening: a clock
 sector of at least ``sector_outside_deg`` missing from a densely seen ring of
 wall that the wall continues past (checked first);
 ``straight`` otherwise; ``unknown`` when there are too few points to fit.
@@ -109,15 +110,24 @@ def radial_normals(points: FloatArray, point: FloatArray, direction: FloatArray)
     return radial / np.where(norm > 0, norm, 1.0)
 
 
-def _coverage_end(s_wall: FloatArray, bin_m: float, gap_bins: int = 2) -> float:
-    """Far end of the wall's axial coverage: the start of the first run of ``gap_bins``
-    empty bins met walking forward from the median."""
+def _coverage_end(s_wall: FloatArray, bin_m: float, gap_bins: int = 2) -> tuple[float, bool]:
+    """Far end of the wall's axial coverage, and whether the wall stops there abruptly.
+
+    Walking forward from the median, the end is the start of the first run of
+    ``gap_bins`` empty bins (or the last point).  The stop is abrupt when the
+    two bins before it still hold at least 2 % of the fullest bin: a dense wall
+    that ends, rather than the far wall thinning out with range.
+    """
     edges = np.arange(s_wall.min(), s_wall.max() + bin_m, bin_m)
     counts, _ = np.histogram(s_wall, bins=np.append(edges, edges[-1] + bin_m))
+    counts = np.append(counts, np.zeros(gap_bins, dtype=counts.dtype))
+    edges = np.append(edges, edges[-1] + bin_m * np.arange(1, gap_bins + 1))
     start = int(np.searchsorted(edges, np.median(s_wall), side="right") - 1)
     empty = np.convolve(counts[start:] == 0, np.ones(gap_bins), mode="valid") >= gap_bins
-    hits = np.flatnonzero(empty)
-    return float(edges[start + hits[0]]) if hits.size else float(s_wall.max())
+    stop = start + int(np.flatnonzero(empty)[0])
+    before = counts[max(stop - 2, 0) : stop]
+    abrupt = before.size > 0 and float(before.mean()) >= 0.02 * float(counts.max())
+    return float(edges[stop]), bool(abrupt)
 
 
 def _longest_run(occupied: NDArray[np.bool_]) -> int:
@@ -176,8 +186,13 @@ def fit_local_pipe(
     *,
     init: LocalPipeFit | None = None,
     radius_range: tuple[float, float] | None = None,
+    sensor_base: FloatArray | None = None,
+    max_range_m: float | None = None,
 ) -> tuple[LocalPipeFit | None, NDArray[np.uint8]]:
     """Fit the keyframe's pipe and label its points (:class:`PointLabel`), shape (N,).
+
+    ``sensor_base`` (3,) the LiDAR origin and ``max_range_m`` its range gate let
+    a wall that stops abruptly short of the range limit count as an open end.
 
     Returns ``(None, all WALL)`` when fewer than ``config.fit_min_points`` points
     are given or the fit fails: nothing is rejected without a pipe to judge by.
@@ -203,9 +218,14 @@ def fit_local_pipe(
     if wall.sum() < config.fit_min_points:
         return None, labels
 
-    s_end = _coverage_end(s[wall], bin_m=0.25 * R)
+    s_end, abrupt = _coverage_end(s[wall], bin_m=0.25 * R)
+    if abrupt and sensor_base is not None and max_range_m is not None:
+        s_sensor = float((np.asarray(sensor_base, dtype=float) - fit.point) @ d)
+        abrupt = float(np.hypot(s_end - s_sensor, R)) < 0.9 * max_range_m  # not the range limit
+    else:
+        abrupt = False
     beyond = ~wall & (s > s_end - 0.125 * R)
-    is_end = bool(beyond.mean() >= config.end_fraction)
+    is_end = abrupt or bool(beyond.mean() >= config.end_fraction)
     if is_end:  # the wall seen past the end (the rim of a wall behind it) is not this pipe
         beyond |= s > s_end
     inside = ~wall & (e < -band) & ~beyond

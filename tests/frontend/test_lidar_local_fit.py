@@ -24,11 +24,13 @@ CFG = LidarFrontendConfig()
 RADIUS = 0.3
 
 
-def _cloud(world, seed=0):
+def _cloud(world, seed=0, max_range=8.0):
     poses = pose_fn(speed=0.0)
     scans = simulate_scans(world, poses, 5, seed=seed, t0_ns=seed * 10**9, range_sigma=0.003)
     pts = np.vstack([s.points for s in scans])
-    return voxel_downsample(transform_points(T_BASE_LIDAR, pts[range_mask(pts, 0.3, 8.0)]), 0.01)
+    return voxel_downsample(
+        transform_points(T_BASE_LIDAR, pts[range_mask(pts, 0.3, max_range)]), 0.01
+    )
 
 
 def _truth_axis_in_base():
@@ -99,6 +101,18 @@ def test_debris_is_labelled_and_kept_out_of_the_wall():
     assert np.mean(labels[clearly_inside] == PointLabel.DEBRIS) > 0.95
     assert np.all(on_sphere[labels == PointLabel.DEBRIS])
     assert fit.shape == "straight"
+
+
+def test_open_end_into_nothing_needs_the_range_gate_to_be_seen():
+    pts = _cloud(open_end_pipe(radius=RADIUS, end_x=1.8, wall_x=100.0, half_width=100.0))
+    sensor = T_BASE_LIDAR[:3, 3]
+    fit, _ = fit_local_pipe(pts, None, CFG, sensor_base=sensor, max_range_m=8.0)
+    assert fit is not None and fit.shape == "end"
+    # a wall that stops at the range gate is not an end
+    for max_range in (2.0, 8.0):
+        pts = _cloud(straight_pipe(radius=RADIUS), max_range=max_range)
+        fit, _ = fit_local_pipe(pts, None, CFG, sensor_base=sensor, max_range_m=max_range)
+        assert fit is not None and fit.shape == "straight"
 
 
 def test_too_few_points_give_no_fit_and_reject_nothing():

@@ -116,11 +116,12 @@ def bend_pipe(radius=0.3, straight_m=1.5, bend_radius=0.9, angle_deg=90.0, after
     )
 
 
-def open_end_pipe(radius=0.3, end_x=1.8, wall_x=3.0):
+def open_end_pipe(radius=0.3, end_x=1.8, wall_x=3.0, half_width=5.0):
+    """A pipe ending at ``end_x`` in a room whose far wall is at ``wall_x`` (out of range if far)."""
     return World(
         [
             capped_cylinder([-2.0, 0, 0], [1, 0, 0], radius, end_x + 2.0),
-            box([end_x - 1e-3, -5, -5], [wall_x, 5, 5]),
+            box([end_x - 1e-3, -half_width, -half_width], [wall_x, half_width, half_width]),
         ]
     )
 

@@ -18,7 +18,7 @@ OUT_OPTION = typer.Option(None, "--out", "-o", help="Output folder (default: ./s
 def command(
     scenario: str = typer.Argument(..., help="A built-in scenario name (lab, pirate, sewer, long, demo, clean) or a YAML file."),
     out: Path = OUT_OPTION,
-    seed: int = typer.Option(1, "--seed", help="Seed of the sensor noise (the pipe's geometry has its own pipe.seed)."),
+    seed: int = typer.Option(1, "--seed", help="Seed of the sensor noise (the pipe and the robot's path use the scenario's pipe.seed)."),
     fmt: str = typer.Option("ros1", "--format", "-f", help="ros1 (.bag), ros2 (sqlite3), mcap, or logs (ring missions only)."),
     set_: list[str] = SET_OPTION,
 ) -> None:

@@ -156,7 +156,7 @@ def _resize(spec: PipeSpec, length_m: float | None) -> list[Any]:
     pieces = [p.model_copy() for p in spec.pieces]
     if length_m is None:
         return pieces
-    lengths = [_piece_length(p, spec) for p in pieces]
+    lengths = [_piece_length(p) for p in pieces]
     straight = [i for i, p in enumerate(pieces) if isinstance(p, StraightSpec)]
     if not straight:
         raise ConfigError("length_m: the pipe has no straight piece to resize")
@@ -176,7 +176,7 @@ def _resize(spec: PipeSpec, length_m: float | None) -> list[Any]:
     return pieces
 
 
-def _piece_length(p: Any, spec: PipeSpec) -> float:
+def _piece_length(p: Any) -> float:
     if isinstance(p, BendSpec):
         return float(np.radians(p.angle_deg) * p.radius_m)
     return float(p.length_m)
@@ -204,7 +204,7 @@ def build_pipe(spec: PipeSpec, length_m: float | None = None) -> Pipe:
         return Joint(station, js.gap_m, js.gap_depth_m, float(defl), float(dclk), float(off), float(oclk))
 
     for i, p in enumerate(pieces):
-        ln = _piece_length(p, spec)
+        ln = _piece_length(p)
         r0 = radius
         if isinstance(p, ReducerSpec):
             radius = p.diameter_m / 2

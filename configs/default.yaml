@@ -61,7 +61,7 @@ analysis: {profile_step_m: 0.1, station_step_m: 0.05, centerline_slice_m: 0.1, c
   deposit_min_length_m: 0.5, deposit_clock_tolerance_deg: 60.0, joint_max_length_m: 0.12,
   joint_min_width_deg: 180.0, junction_min_width_deg: 20.0, junction_min_length_m: 0.05,
   junction_min_depth_m: 0.02, bend_min_angle_deg: 5.0, bend_min_curvature_per_m: 0.05,
-  bend_window_m: 0.25}
+  bend_window_m: 0.25, end_min_travel_m: 0.2}
 report:
   colormap: cividis
   deviation_range_m: 0.02

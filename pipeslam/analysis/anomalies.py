@@ -17,8 +17,9 @@ Inward components (positive deviation) are classified as
   maximum (a box, a root, a stone);
 - ``dent``: otherwise (a smooth depression).
 
-Outward components (negative deviation, or holes in the data inside the
-surveyed span) are ``joint_gap`` when narrow along the axis
+Components other than an end that reach into the first or last half profile
+step of the survey are edges of the data, not features.  Outward components
+(negative deviation, or holes in the data inside the surveyed span) are ``joint_gap`` when narrow along the axis
 (≤ ``joint_max_length_m``) and wide around (≥ ``joint_min_width_deg``), and
 ``junction`` when at least ``junction_min_width_deg`` wide, at least
 ``junction_min_length_m`` long and ``junction_min_depth_m`` deep or open.
@@ -45,7 +46,14 @@ from scipy.sparse.csgraph import connected_components
 from pipeslam.analysis.deviation import WallGrid
 from pipeslam.config import AnalysisConfig
 
-__all__ = ["Anomaly", "detect_wall_anomalies", "label_wrapped", "robust_sigma"]
+__all__ = [
+    "Anomaly",
+    "detect_wall_anomalies",
+    "label_wrapped",
+    "open_end",
+    "robust_sigma",
+    "surveyed_span",
+]
 
 FloatArray = NDArray[np.floating[Any]]
 BoolArray = NDArray[np.bool_]
@@ -183,6 +191,49 @@ def _fill(sharp: FloatArray) -> float:
     return float(np.mean(sharp[sharp >= 0.25 * top]) / top) if top > 0 else 0.0
 
 
+def _surveyed_rows(grid: WallGrid) -> tuple[int, int]:
+    """First and last grid rows with at least half of their cells occupied (0, 0 if none)."""
+    rows = np.flatnonzero(np.mean(grid.count > 0, axis=1) >= 0.5)
+    return (int(rows[0]), int(rows[-1])) if rows.size else (0, 0)
+
+
+def surveyed_span(grid: WallGrid) -> tuple[float, float]:
+    """Chainage (m) where the surveyed wall begins and ends (rows at least half occupied)."""
+    first, last = _surveyed_rows(grid)
+    return grid.s0_m + first * grid.step_m, grid.s0_m + (last + 1) * grid.step_m
+
+
+def open_end(
+    grid: WallGrid,
+    chainage_m: FloatArray,
+    pose_index: NDArray[np.int64],
+    pose_chainage_m: FloatArray,
+    min_travel_m: float,
+) -> Anomaly | None:
+    """An open pipe end: the far limit of view stays put while the robot drives on.
+
+    For each pose k, ``far_k`` is the largest chainage of the points seen
+    from it (``pose_index``).  Where the pipe continues, the far limit
+    advances with the robot (slope ≈ 1 against the pose's chainage); where it
+    ends, it stays at the end.  Over the second half of the poses (by
+    chainage, spanning at least ``min_travel_m``) a fitted slope below 0.3 and
+    a largest far limit within 0.1 m of the surveyed end mean an end there.
+    """
+    far = np.full(len(pose_chainage_m), -np.inf)
+    np.maximum.at(far, pose_index, chainage_m)
+    late = np.isfinite(far) & (pose_chainage_m >= np.median(pose_chainage_m))
+    s_late = pose_chainage_m[late]
+    if np.count_nonzero(late) < 3 or np.ptp(s_late) < min_travel_m:
+        return None
+    slope = np.polyfit(s_late, far[late], 1)[0]
+    _, end = surveyed_span(grid)
+    if slope >= 0.3 or not end - 0.1 <= np.max(far[late]) <= end + 0.1:
+        return None
+    return Anomaly(
+        "end", end, 0.0, 0.0, 0.0, 360.0, end, end, {"open": 1.0, "far_limit_slope": float(slope)}
+    )
+
+
 def detect_wall_anomalies(
     grid: WallGrid, cfg: AnalysisConfig, point_sigma_m: float
 ) -> tuple[list[Anomaly], BoolArray, float]:
@@ -201,13 +252,12 @@ def detect_wall_anomalies(
     sigma = robust_sigma(g)
     seed = max(cfg.detect_depth_m, cfg.noise_factor * sigma)
     low = max(cfg.region_factor * sigma, 0.5 * cfg.detect_depth_m)
-    occupied_rows = np.mean(grid.count > 0, axis=1) >= 0.5
-    rows_any = np.flatnonzero(occupied_rows)
+    first, last = _surveyed_rows(grid)
     inside = np.zeros(g.shape[0], dtype=bool)
-    if rows_any.size:
-        inside[rows_any[0] : rows_any[-1] + 1] = True
+    inside[first : last + 1] = True
     hole = inside[:, None] & (grid.support < 0.3)
-    data_end = grid.s0_m + (rows_any[-1] + 1) * grid.step_m if rows_any.size else grid.s0_m
+    data_end = grid.s0_m + (last + 1) * grid.step_m
+    edge = int(np.ceil(0.5 * cfg.profile_step_m / grid.step_m))
     found: list[Anomaly] = []
     flagged = np.zeros(g.shape, dtype=bool)
 
@@ -223,6 +273,8 @@ def detect_wall_anomalies(
         length = c["end"] - c["start"]
         if c["width"] >= 300.0 and c["end"] >= data_end - 0.3:
             kind, s_mid, clock = "end", c["start"], 0.0
+        elif rows.min() <= first + edge or rows.max() >= last - edge:
+            continue  # the survey's first and last half profile step: sections are extrapolated
         elif (
             length >= cfg.deposit_min_length_m
             and abs(_wrap(np.array(c["clock_mid"] - 180.0))) <= cfg.deposit_clock_tolerance_deg
@@ -260,6 +312,9 @@ def detect_wall_anomalies(
         v = depth_out[rows, cols]
         c = _component(grid, rows, cols, v, -grid.deviation_m[rows, cols])
         if c["cells"] < cfg.min_component_cells:
+            continue
+        if rows.min() <= first + edge or rows.max() >= last - edge:
+            flagged[rows, cols] = True  # where the survey begins or ends, not a feature
             continue
         open_wall = bool(np.any(hole[rows, cols]))
         finite = np.isfinite(g[rows, cols])

@@ -86,6 +86,7 @@ def fit_harmonics(
     order: int = 2,
     mask: BoolArray | None = None,
     min_points: int = 30,
+    min_sectors: int = 8,
     iterations: int = 4,
 ) -> HarmonicFit:
     """Robust per-slice least squares of ρ(θ) (see module docstring).
@@ -102,14 +103,20 @@ def fit_harmonics(
         False excludes a point (e.g. a point flagged anomalous).
     min_points : int
         Slices with fewer weighted points get NaN coefficients.
+    min_sectors : int
+        ... and so do slices whose points (masked or not) fill fewer of the
+        twelve 30° clock sectors (a partly seen section does not fix its harmonics).
     iterations : int
         Tukey re-weighting rounds after the first unweighted solve.
     """
     n_par = 2 * order + 1
     valid = (slice_index >= 0) & (slice_index < n_slices) & np.isfinite(rho_m)
+    idx = np.where(valid, slice_index, 0)
+    sector = np.floor(theta_rad / (np.pi / 6)).astype(np.int64) % 12
+    filled = np.bincount(idx[valid] * 12 + sector[valid], minlength=n_slices * 12)
+    sectors = (filled.reshape(n_slices, 12) > 0).sum(axis=1)
     if mask is not None:
         valid &= mask
-    idx = np.where(valid, slice_index, 0)
     A = design_matrix(theta_rad, order)
     w = valid.astype(float)
     coeffs = np.full((n_slices, n_par), np.nan)
@@ -136,7 +143,7 @@ def fit_harmonics(
             axis=1,
         )
         count = np.bincount(idx, weights=(w > 0).astype(float), minlength=n_slices).astype(np.int64)
-        ok = count >= max(min_points, n_par + 1)
+        ok = (count >= max(min_points, n_par + 1)) & (sectors >= min_sectors)
         ok[ok] = np.linalg.cond(N[ok]) < 1e8
         coeffs[:] = np.nan
         if np.any(ok):

@@ -10,7 +10,9 @@ The recipe:
    sections over ``reference_slices``; after the first, unmasked pass each
    slice keeps its own centre) (:mod:`~pipeslam.analysis.deviation`,
    :mod:`~pipeslam.analysis.anomalies`);
-4. bends from the centreline (:mod:`~pipeslam.analysis.bends`);
+4. bends from the centreline (:mod:`~pipeslam.analysis.bends`); an open
+   end where the far limit of view stops advancing with the robot (needs
+   ``point_pose_index``; :func:`~pipeslam.analysis.anomalies.open_end`);
 5. the profile, segments, mission diameter and RMSE
    (:mod:`~pipeslam.analysis.profile`, :mod:`~pipeslam.analysis.segments`).
 """
@@ -23,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from pipeslam.analysis.anomalies import Anomaly, detect_wall_anomalies
+from pipeslam.analysis.anomalies import Anomaly, detect_wall_anomalies, open_end
 from pipeslam.analysis.bends import detect_bends
 from pipeslam.analysis.centerline import (
     Centerline,
@@ -138,6 +140,10 @@ def analyze(products: RunProducts, config: PipeslamConfig) -> PipeAnalysis:
         i, j = _cell_of(grid, wc.chainage_m, wc.clock_deg)
         mask = ~flagged[i, j]
     bends = detect_bends(cl, cfg)
+    if products.point_pose_index is not None and not any(a.kind == "end" for a in wall):
+        s_pose = project_points(cl, products.trajectory.positions).chainage_m
+        end = open_end(grid, wc.chainage_m, products.point_pose_index, s_pose, cfg.end_min_travel_m)
+        wall += [end] if end is not None else []
     profile = compute_profile(sections, grid, flagged)
     anomalies = sorted(wall + bends, key=lambda a: a.chainage_m)
     segments, rmse, notes = build_segments(

@@ -13,7 +13,10 @@ optional horizontal circular bend and another straight run.  Defects:
   wall points in its opening are replaced by points on the branch wall.
 
 Noise is Gaussian along the radius (``noise_m``) plus a fraction of outliers,
-roughly what a Livox MID-70 map of a pipe shows after fusion.
+roughly what a Livox MID-70 map of a pipe shows after fusion.  The base
+positions run along the axis, 0.6 R below it, from chainage 0 for
+``travel_m`` (default: to 1 m before the end); with ``reach_m`` every point
+gets the index of a pose 0.3 m … ``reach_m`` behind it that "saw" it.
 """
 
 from __future__ import annotations
@@ -58,6 +61,7 @@ class SyntheticPipe:
     bend_start_m: float | None = None
     bend_angle_deg: float = 0.0
     bend_radius_m: float = 0.0
+    point_pose_index: NDArray[np.int64] | None = None
 
     def to_products(self, *, sigma_per_m: float = 0.002, rate_hz: float = 10.0) -> RunProducts:
         """The cloud as an estimator's output: level poses at the positions, 0.1 s apart, with a
@@ -79,6 +83,7 @@ class SyntheticPipe:
             sensor="lidar",
             trajectory=Trajectory(t_ns=t_ns, T_map_base=T, covariance=cov),
             points_map=np.asarray(self.points_map, dtype=np.float64),
+            point_pose_index=self.point_pose_index,
         )
 
 
@@ -122,6 +127,8 @@ def make_pipe_cloud(
     density_per_cm2: float = 2.0,
     noise_m: float = 0.003,
     outlier_fraction: float = 0.002,
+    travel_m: float | None = None,
+    reach_m: float | None = None,
     seed: int = 0,
 ) -> SyntheticPipe:
     """A pipe wall cloud from chainage 0 to ``length_m`` with the given defects (see module docstring)."""
@@ -191,10 +198,20 @@ def make_pipe_cloud(
                 + rng.normal(0, noise_m, (len(e), 1)) * t0,
             ]
         )
-    s_pose = np.arange(0.0, max(length_m - 1.0, 0.1), 0.05)
+    s_pose = np.arange(0.0, max(length_m - 1.0 if travel_m is None else travel_m, 0.1), 0.05)
     c_pose, _ = _axis(s_pose, bend_start_m, angle, bend_radius_m)
     positions = c_pose - 0.6 * radius_m * np.array([0.0, 0.0, 1.0])
+    pose_index = None
+    if reach_m is not None:
+        # a forward sensor: each point seen from a random pose 0.3 m … reach_m behind it
+        s_all = np.concatenate([s, *[e[:, 0] for e in extra]])
+        lo = np.searchsorted(s_pose, s_all - reach_m)
+        hi = np.maximum(np.searchsorted(s_pose, s_all - 0.3), lo + 1)
+        pose_index = np.minimum(
+            lo + (rng.random(len(s_all)) * (hi - lo)).astype(np.int64), len(s_pose) - 1
+        )
     return SyntheticPipe(
+        point_pose_index=pose_index,
         points_map=pts,
         positions_map=positions,
         radius_m=radius_m,

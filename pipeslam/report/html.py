@@ -120,11 +120,16 @@ def _weak_text(run: RunFiles) -> str:
         f"{why[weak_r]}.</p>"
     )
     weak = run.keyframes.get("weak_information")
-    if weak is not None and weak.size:
-        ratio = weak[:, 0] / np.maximum(weak[:, -1], 1e-300)
+    ratio = (
+        weak[:, 0] / np.maximum(weak[:, -1], 1e-300)
+        if weak is not None and weak.size
+        else np.zeros(0)
+    )
+    ratio = ratio[np.isfinite(ratio)]
+    if ratio.size:
         text += (
             f"<p>Registration information (front end): smallest/largest eigenvalue ratio median "
-            f"{np.median(ratio):.2e}, worst {np.min(ratio):.2e} over {len(weak)} keyframes "
+            f"{np.median(ratio):.2e}, worst {np.min(ratio):.2e} over {ratio.size} keyframes "
             "(a ratio near 0 means the scans left one direction unconstrained).</p>"
         )
     return text

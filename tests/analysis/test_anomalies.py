@@ -105,3 +105,18 @@ def test_labels_join_across_the_clock_wrap():
     assert n == 2
     assert labels[2, 0] == labels[2, 11] == labels[3, 10] != labels[0, 5]
     assert labels[~mask].max() == 0
+
+
+@pytest.mark.parametrize(
+    ("length", "travel", "reach", "ends"),
+    [(5.0, 2.0, 4.0, True), (7.0, 2.0, 4.0, False), (5.0, 1.0, 2.5, False)],
+)
+def test_open_end_only_where_the_view_stops_short_of_the_reach(length, travel, reach, ends):
+    pipe = make_pipe_cloud(
+        length_m=length, radius_m=0.15, density_per_cm2=1.0, travel_m=travel, reach_m=reach, seed=13
+    )
+    found = [a for a in analyze(pipe.to_products(), PipeslamConfig()).anomalies if a.kind == "end"]
+    if ends:
+        assert len(found) == 1 and found[0].chainage_m == pytest.approx(length, abs=0.05)
+    else:
+        assert found == []

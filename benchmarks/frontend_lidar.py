@@ -2,11 +2,12 @@
 
 Run: ``.venv/bin/python benchmarks/frontend_lidar.py [--scenario lab] [--scans 60] [--seed 1]``.
 Simulates the first ``--scans`` LiDAR frames of a scenario (fixed seed), runs
-:class:`pipeslam.frontend.lidar.LidarFrontend` on them with the true motion as
-the prediction, and prints, per keyframe on average: frames, raw points,
+:class:`pipeslam.frontend.lidar.LidarFrontend` on them with the true motion,
+over-counting travel by ``--overcount``, as the prediction, and prints, per keyframe on average: frames, raw points,
 kept points, wall points, the time of the per-scan work (preprocess + deskew)
-and of the keyframe work (local fit, registration), and the statistical
-outlier removal of open3d against the cKDTree version on the same scans.
+and of the keyframe work (local fit, registration); the registration errors
+against the true relative poses in units of the claimed σ (and the NEES);
+and the statistical outlier removal of open3d against the cKDTree version.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import pipeslam.frontend.lidar as lidar_stage
 from pipeslam.config import load_config
 from pipeslam.frontend.lidar import LidarFrontend
 from pipeslam.frontend.lidar_preprocess import statistical_outlier_mask
+from pipeslam.geometry import invert, so3_log
 from pipeslam.sim import load_scenario, simulate_mission
 from pipeslam.types import Role
 
@@ -45,6 +47,9 @@ def main() -> None:
     parser.add_argument("--scenario", default="lab")
     parser.add_argument("--scans", type=int, default=60)
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument(
+        "--overcount", type=float, default=0.02, help="relative travel error of the prediction"
+    )
     args = parser.parse_args()
 
     sim = simulate_mission(load_scenario(args.scenario), seed=args.seed)
@@ -56,9 +61,15 @@ def main() -> None:
     spent: dict[str, np.ndarray] = defaultdict(lambda: np.zeros(2))
     for name in ("preprocess_scan", "deskew_to_odom", "fit_local_pipe", "register"):
         setattr(lidar_stage, name, _timed(spent, name, getattr(lidar_stage, name)))
+
+    def predicted(t_ns: np.ndarray) -> np.ndarray:  # dead reckoning that over-counts travel by 2 %
+        T = sim.truth_pose(t_ns)
+        T[:, :3, 3] *= 1.0 + args.overcount
+        return T
+
     frontend = LidarFrontend(config)
     start = np.array([time.perf_counter(), time.process_time()])
-    keyframes = [kf for s in scans if (kf := frontend.add_scan(s, sim.truth_pose)) is not None]
+    keyframes = [kf for s in scans if (kf := frontend.add_scan(s, predicted)) is not None]
     total = np.array([time.perf_counter(), time.process_time()]) - start
     n = max(len(keyframes), 1)
 
@@ -70,6 +81,26 @@ def main() -> None:
     print("  ms per keyframe          wall      cpu (all threads)")
     for name, seconds in [*spent.items(), ("total", total)]:
         print(f"  {name:<22} {1e3 * seconds[0] / n:8.1f} {1e3 * seconds[1] / n:8.1f}")
+
+    # consistency of the registration information against the true relative poses
+    z = []
+    for prev, kf in itertools.pairwise(keyframes):
+        if kf.registration is None:
+            continue
+        T_true = (
+            invert(sim.truth_pose(np.array([prev.t_ns]))[0])
+            @ sim.truth_pose(np.array([kf.t_ns]))[0]
+        )
+        err = invert(T_true) @ kf.registration.T_target_source
+        xi = np.concatenate([so3_log(err[:3, :3]), err[:3, 3]])
+        cov = np.linalg.inv(kf.registration.information)
+        z.append((xi / np.sqrt(np.diag(cov)), float(xi @ kf.registration.information @ xi)))
+    if z:
+        rms = np.sqrt(np.mean([zz[0] ** 2 for zz in z], axis=0))
+        print(
+            f"  registration error / claimed sigma, rms over {len(z)} pairs [rx ry rz tx ty tz]: {np.round(rms, 1)}"
+        )
+        print(f"  NEES mean {np.mean([zz[1] for zz in z]):.1f} (6 if the information were right)")
 
     ours, theirs = np.zeros(2), np.zeros(2)
     for s in scans[:20]:

@@ -83,15 +83,21 @@ def cast_rays(pipe: Pipe, origins: FloatArray, directions: FloatArray, max_range
 
     Returns the first wall hit within ``max_range_m`` of each ray (or of the
     end wall, when the pipe has one); rays that leave the pipe through an open
-    end or travel farther than ``max_range_m`` miss.
+    end or travel farther than ``max_range_m`` miss.  ``guess`` (N,) centerline
+    segments near the origins speed up the search (default: found from the first origin).
     """
     o = np.asarray(origins, dtype=float)
     d = np.asarray(directions, dtype=float)
     n = len(o)
-    seg = pipe.centerline.project(o, guess).segment if guess is None else np.asarray(guess).copy()
-    proj0 = pipe.centerline.project(o, seg)
+    if guess is None:  # walk the chain once, from the first origin, then start every ray there
+        first = pipe.centerline.project(o[:1]).segment
+        guess = np.full(n, first[0] if n else 0, dtype=np.int64)
+    proj0 = pipe.centerline.project(o, guess)
     seg = proj0.segment.copy()
-    t = np.zeros(n)
+    r0 = pipe.radius(proj0.s, proj0.clock)
+    inside = np.ones(n, dtype=bool)
+    t = _cylinder_step(o, d, proj0.axis, proj0.tangent, r0, inside)  # the local cylinder's hit
+    t = np.where(np.isfinite(t) & (t > 0), np.minimum(t, max_range_m), max_range_m)
     lo, hi = np.zeros(n), np.full(n, np.inf)
     f_lo, f_hi = np.full(n, -1.0), np.full(n, 1.0)
     side = np.zeros(n, dtype=np.int8)  # which end moved last (Illinois false position)

@@ -37,6 +37,7 @@ ring:
 imu:
   rate_hz: 100
 encoder:
+  rate_hz: 20
   ticks_per_m: 12026.25
   scale_error: 0.005
   slips:

@@ -66,7 +66,8 @@ class Motion:
         self.duration_s = float(self._phases[-1, 0] + self._phases[-1, 1])
         self._wobble_phase = rng.uniform(0, 2 * np.pi, size=10)
         self._grid = np.linspace(0.0, self.duration_s, max(int(self.duration_s * 100), 2) + 1)
-        p = self._pose(self._grid, wobble=False)[:, :3, 3]
+        p = np.concatenate([self._pose(g, wobble=False)[:, :3, 3]
+                            for g in np.array_split(self._grid, max(1, len(self._grid) // 20000))])
         self._rolled = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
 
     def _schedule(self, rng: np.random.Generator) -> FloatArray:

@@ -121,3 +121,22 @@ def test_calibration_error_is_in_the_truth_not_in_mission_yaml() -> None:
         p = np.einsum("nij,nj->ni", T[:, :3, :3], scan.points) + T[:, :3, 3]
         err = np.abs(np.hypot(p[:, 1], p[:, 2]) - 0.15).max()
         assert (err < 1e-6) == on_wall
+
+
+def test_base_rides_below_the_axis_and_rolls_about_it() -> None:
+    sc = scenario(robot={"start_m": 0.3, "travel_m": 1.0, "speed_mps": 0.3, "ramp_s": 0.5, "standstill_s": 0.5,
+                         "base_height_m": 0.04, "roll_deg": 5.0, "roll_amplitude_deg": 0.0, "wobble_m": 0.0,
+                         "wobble_deg": 0.0, "skew_yaw_deg": 0.0, "skew_pitch_deg": 0.0},
+                  lidar={"points_per_second": 2000.0})
+    sim = simulate_mission(sc, seed=1)
+    t = np.linspace(0.0, sim.motion.duration_s, 50)
+    T = sim.motion.pose(t)
+    p = T[:, :3, 3]
+    np.testing.assert_allclose(np.hypot(p[:, 1], p[:, 2]), 0.15 - 0.04, atol=1e-12)
+    # rolled 5° about the axis: the base sits 5° off the bottom and its z axis points at the axis
+    np.testing.assert_allclose(np.degrees(np.arctan2(p[:, 1], -p[:, 2])), 5.0, atol=1e-9)
+    to_axis = -np.stack([np.zeros(50), p[:, 1], p[:, 2]], axis=1) / np.hypot(p[:, 1], p[:, 2])[:, None]
+    np.testing.assert_allclose(np.einsum("nij,ni->nj", T[:, :3, :3], to_axis)[:, 2], 1.0, atol=1e-12)
+    # standing still at the start: identical poses
+    still = sim.motion.pose(np.array([0.0, 0.25, 0.49]))
+    np.testing.assert_allclose(still - still[0], 0.0, atol=1e-15)

@@ -1,5 +1,6 @@
 # A 300 mm concrete sewer of 22 m: 2.5 m pipes with deflected and offset joints,
-# two dents, a deposit at the invert, one oval pipe, and a 15 cm wheel slip.
+# two dents, a deposit at the invert, one oval pipe, a 15 cm wheel slip, and a
+# manhole wall 0.6 m beyond the last pipe.
 name: sewer
 description: 300 mm jointed concrete sewer, 22 m; deflected joints, dents, deposit, oval pipe, 15 cm slip
 sensor: lidar
@@ -17,6 +18,7 @@ pipe:
     - {kind: deposit, station_m: 12.0, clock_deg: 180, depth_m: 0.03, length_m: 1.2}
     - {kind: dent, station_m: 16.3, clock_deg: 290, depth_m: 0.02, length_m: 0.2, width_deg: 40}
   surface: {reflectivity: 0.4, specular: 0.0, noise_scale: 1.2, dropout: 0.01}
+  end: {kind: wall, distance_m: 0.6}   # the manhole's far wall
   seed: 3
 robot:
   start_m: 0.3

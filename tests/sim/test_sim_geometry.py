@@ -132,3 +132,21 @@ def test_deflected_joint_turns_the_axis_by_its_angle() -> None:
     assert abs(pipe.length_m - 5.0) < 1e-12
     # the gap: 1 cm deeper over its width, at the joint's station
     np.testing.assert_allclose(pipe.radius(np.array([2.5, 2.49]), np.zeros(2)), [0.16, 0.15], atol=1e-12)
+
+
+def test_reducer_radius_is_linear_and_junction_opening_leads_into_the_branch() -> None:
+    pipe = build_pipe(PipeSpec.model_validate({
+        "diameter_m": 0.3, "pieces": [
+            {"kind": "straight", "length_m": 1.0},
+            {"kind": "reducer", "length_m": 0.5, "diameter_m": 0.2},
+            {"kind": "straight", "length_m": 1.0},
+            {"kind": "junction", "length_m": 0.4, "branch_diameter_m": 0.1, "branch_clock_deg": 90, "branch_depth_m": 0.3},
+            {"kind": "straight", "length_m": 1.0}],
+    }))
+    np.testing.assert_allclose(pipe.nominal_radius(np.array([0.5, 1.0, 1.25, 1.5, 2.0])),
+                               [0.15, 0.15, 0.125, 0.1, 0.1], atol=1e-12)
+    # a ray from the axis to the right (clock 90 = −y) at the junction's middle enters the branch
+    # and stops at its closed end, R + depth from the axis; 10 cm before it, it hits the wall
+    c, _, _, _ = pipe.centerline.frame(np.array([2.7, 2.6]))
+    hits = cast_rays(pipe, c, np.array([[0.0, -1.0, 0.0], [0.0, -1.0, 0.0]]), 5.0)
+    np.testing.assert_allclose(hits.range_m, [0.1 + 0.3, 0.1], atol=1e-8)

@@ -18,7 +18,9 @@ def command(
     mode: str = typer.Option("batch", "--mode", help="batch or online."),
 ) -> None:
     """Simulate the built-in mission and run the whole pipeline on it (no input needed)."""
-    from pipeslam.evaluation import evaluate_run, format_evaluation
+    from pipeslam.cli.evaluate import show_summary
+    from pipeslam.evaluation import evaluate_run
+    from pipeslam.io.atomic import write_json
     from pipeslam.sim import load_scenario, write_simulation
 
     start = time.perf_counter()
@@ -30,5 +32,6 @@ def command(
     config = resolve_config(mission_dir)
     run_mission(mission_dir, config, run_dir, mode=mode)  # type: ignore[arg-type]
     scores = evaluate_run(run_dir, mission_dir)
-    typer.echo(format_evaluation(scores))
+    write_json(run_dir / "eval.json", scores)
+    show_summary(scores, f"pipeslam demo: {DEMO_SCENARIO} scenario, seed {seed}")
     typer.echo(f"report: {(run_dir / 'report.html').resolve()}  ({time.perf_counter() - start:.0f} s in all)")

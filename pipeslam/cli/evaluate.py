@@ -42,12 +42,20 @@ def command(
         run, truth, anomaly_tolerance_m=anomaly_tolerance, max_dt_s=time_tolerance
     )
     target = write_json(out if out is not None else run / "eval.json", result)
+    show_summary(result, f"pipeslam eval: {run}")
+    for note in result["notes"]:
+        typer.echo(f"note: {note}", err=True)
+    typer.echo(f"wrote {target}", err=True)
+
+
+def show_summary(result: dict, title: str) -> None:
+    """Print an evaluation as a table (rich on a terminal, aligned text otherwise)."""
     rows = summary_rows(result)
     if sys.stdout.isatty():
         from rich.console import Console
         from rich.table import Table
 
-        table = Table(title=f"pipeslam eval: {run}", show_header=True)
+        table = Table(title=title, show_header=True)
         table.add_column("metric")
         table.add_column("value", justify="right")
         for name, value in rows:
@@ -57,6 +65,3 @@ def command(
         width = max(len(name) for name, _ in rows)
         for name, value in rows:
             typer.echo(f"{name:<{width}}  {value}")
-    for note in result["notes"]:
-        typer.echo(f"note: {note}", err=True)
-    typer.echo(f"wrote {target}", err=True)

@@ -29,6 +29,7 @@ class Piece:
     start_distance_m: float
     end_distance_m: float
     radius_m: float
+    last_keyframe: int = -1
     n_fits: int = 1
     T_map_axis: NDArray[np.float64] | None = None
     radius_sigma_m: float = float("nan")
@@ -46,7 +47,9 @@ class PieceTracker:
     def current(self) -> Piece | None:
         return self.pieces[-1] if self.pieces else None
 
-    def assign(self, direction_map: NDArray[np.float64], radius_m: float, distance_m: float) -> tuple[Piece, bool]:
+    def assign(
+        self, direction_map: NDArray[np.float64], radius_m: float, distance_m: float, keyframe: int
+    ) -> tuple[Piece, bool]:
         """The piece a fit with this map-frame axis direction belongs to, and whether it is new."""
         d = direction_map / np.linalg.norm(direction_map)
         piece = self.current
@@ -55,9 +58,10 @@ class PieceTracker:
             length = distance_m - piece.start_distance_m
             if angle <= self.max_angle_rad and length <= self.max_length_m:
                 piece.end_distance_m = distance_m
+                piece.last_keyframe = keyframe
                 piece.n_fits += 1
                 return piece, False
-        new = Piece(len(self.pieces), d, distance_m, distance_m, radius_m)
+        new = Piece(len(self.pieces), d, distance_m, distance_m, radius_m, keyframe)
         self.pieces.append(new)
         return new, True
 

@@ -4,9 +4,10 @@ The recipe, one keyframe at a time (the same in batch and online mode; only
 the smoother differs, :mod:`pipeslam.estimation.smoother`):
 
 1. encoder + IMU dead reckoning predicts ``T_map_base`` at the keyframe;
-2. wheel-inertial odometry between consecutive keyframes: a built-in
-   ``BetweenFactorPose3`` (IMU relative rotation, encoder translation along
-   the IMU heading) under a robust kernel, so a slip becomes an outlier;
+2. wheel-inertial odometry between consecutive keyframes: the encoder's
+   translation along the IMU heading, scaled by the encoder's unknown scale
+   ``S(0)`` (custom factor, robust kernel so a slip becomes an outlier), and
+   the IMU's relative rotation (built-in rotation-only between factor);
 3. the IMU's gravity direction: a built-in ``AttitudeFactorPose3``;
 4. LiDAR only: point-to-plane ICP of the keyframe's wall points against the
    local map, as a ``BetweenFactorPose3`` with the registration's information
@@ -39,12 +40,13 @@ from pipeslam.errors import EstimationError, PipeslamError
 from pipeslam.estimation.deadreckoning import DeadReckoning
 from pipeslam.estimation.pieces import PieceTracker
 from pipeslam.estimation.smoother import make_smoother
-from pipeslam.factors.continuity import make_joint_between_factor
+from pipeslam.factors.continuity import make_bend_factor, make_joint_between_factor
 from pipeslam.factors.cylinder import AxisFit, make_axis_fit_factors, make_axis_gauge_factor
-from pipeslam.factors.encoder import make_encoder_between_factor
 from pipeslam.factors.icp import make_icp_factor
-from pipeslam.factors.imu import make_attitude_factor
-from pipeslam.factors.keys import A, R, X
+from pipeslam.factors.imu import make_attitude_factor, make_gyro_factor
+from pipeslam.factors.keys import A, R, S, X
+from pipeslam.factors.ring import ring_point_sigmas
+from pipeslam.factors.wheel_scale import make_scale_prior, make_scaled_encoder_factor
 from pipeslam.frontend.registration import LocalMap, register, voxel_downsample
 from pipeslam.geometry import invert, transform_points
 from pipeslam.products import PieceEstimate, RunProducts
@@ -180,7 +182,7 @@ class PipeSlam:
         points_base = transform_points(self._T_base_ring, meas.points_ring[keep])
         R_br = self._T_base_ring[:3, :3]
         cov_base = R_br @ meas.point_cov[keep] @ R_br.T
-        sigma = np.sqrt(np.maximum(np.trace(cov_base, axis1=1, axis2=2), 1e-12))
+        sigma = np.maximum(ring_point_sigmas(points_base, cov_base), 1e-6)  # along the wall normal
         self._bucket.t_ns.append(frame.t_ns)
         self._bucket.points_base.append(points_base)
         self._bucket.wall.append(meas.wall_mask[keep])
@@ -227,6 +229,8 @@ class PipeSlam:
             sig = np.radians(est.attitude_sigma_deg)
             prior = gtsam.noiseModel.Diagonal.Sigmas(np.array([sig, sig, 1e-6, 1e-6, 1e-6, 1e-6]))
             factors.add(gtsam.PriorFactorPose3(X(0), gtsam.Pose3(T_pred), prior))
+            factors.add(make_scale_prior(S(0), est.encoder_scale_sigma_rel))
+            values.insert(S(0), np.array([1.0]))
         else:
             T_prev_est = current.atPose3(X(k - 1)).matrix()
             T_rel = invert(self._T_pred[-1]) @ T_pred
@@ -234,13 +238,16 @@ class PipeSlam:
             sig_along = est.encoder_sigma_rel * step + est.encoder_sigma_floor_m
             sig_lat = est.nonholonomic_sigma_rel * step + est.encoder_sigma_floor_m
             sig_rot = est.gyro_sigma_rad_per_m * step + est.gyro_sigma_floor_rad
+            T_init = T_prev_est @ T_rel
             factors.add(
-                make_encoder_between_factor(
-                    X(k - 1), X(k), float(T_rel[0, 3]), [sig_along, sig_lat, sig_lat],
-                    T_rel[:3, :3], sig_rot, t_meas=T_rel[:3, 3], kernel=est.encoder_kernel,
+                make_scaled_encoder_factor(
+                    X(k - 1), X(k), S(0), T_rel[:3, 3], [sig_along, sig_lat, sig_lat], kernel=est.encoder_kernel
                 )
             )
-            T_init = T_prev_est @ T_rel
+            pair = gtsam.Values()
+            pair.insert(X(k - 1), gtsam.Pose3(T_prev_est))
+            pair.insert(X(k), gtsam.Pose3(T_init))
+            factors.add(make_gyro_factor(X(k - 1), X(k), T_rel[:3, :3], sig_rot, pair))
             if self.sensor == "lidar" and len(self._local_map) and len(wall_base) >= 7:
                 T_init = self._add_icp(factors, k, wall_base, T_rel, T_init)
         up = self._dr.up_in_base(t_ns)
@@ -248,6 +255,7 @@ class PipeSlam:
             factors.add(make_attitude_factor(X(k), up, np.radians(est.attitude_sigma_deg)))
         values.insert(X(k), gtsam.Pose3(T_init))
         stamps[X(k)] = distance
+        stamps[S(0)] = distance  # the scale lives as long as the mission
         fit_points = wall_base if fit_window is None else wall_base[fit_window]
         fit_sigma = wall_sigma if fit_window is None else wall_sigma[fit_window]
         self._add_axis(factors, values, stamps, current, k, T_init, fit_points, fit_sigma, distance)
@@ -297,29 +305,31 @@ class PipeSlam:
             log.debug("keyframe %d: no axis fit (%s)", k, err)
             self._last_fit = None
             return
+        misfit = fit.sigma0_m / float(np.median(sigma[fit.inliers]))
+        if misfit > self._est.axis_max_misfit:  # not a straight cylinder here (bend, junction, debris)
+            log.debug("keyframe %d: no axis factor, misfit %.1f of the point noise", k, misfit)
+            self._last_fit = None
+            return
         self._last_fit = fit
         # sigmas at the fit's own axis point (nearest the inliers' centroid); the factor
         # carries them to the axis origin it uses
         cov = fit.covariance * self._est.axis_sigma_scale**2
-        sig_dir = float(np.sqrt(0.5 * (cov[3, 3] + cov[4, 4])))
-        sig_off = float(np.sqrt(0.5 * (cov[0, 0] + cov[1, 1])))
+        sig_dir = max(float(np.sqrt(0.5 * (cov[3, 3] + cov[4, 4]))), np.radians(self._est.axis_sigma_floor_deg))
+        sig_off = max(float(np.sqrt(0.5 * (cov[0, 0] + cov[1, 1]))), self._est.axis_sigma_floor_m)
         d_base = fit.direction if fit.direction[0] >= 0 else -fit.direction
         d_map = T_init[:3, :3] @ d_base
-        piece, is_new = self._pieces.assign(d_map, fit.radius_m, distance)
+        piece, is_new = self._pieces.assign(d_map, fit.radius_m, distance, k)
         if is_new:
             T_map_axis = self._pieces.initial_axis_frame(T_init, fit.point, d_base)
             values.insert(A(piece.index), gtsam.Pose3(T_map_axis))
             values.insert(R(piece.index), np.array([fit.radius_m]))
-            factors.add(make_axis_gauge_factor(A(piece.index), gtsam.Pose3(T_map_axis)))
+            # the axis frame's roll and axial origin are pure gauge; a firm prior keeps the
+            # fixed-lag system well conditioned (σ = 1 made iSAM2 call it indeterminate)
+            factors.add(make_axis_gauge_factor(A(piece.index), gtsam.Pose3(T_map_axis), 0.01, 0.01))
             estimate = gtsam.Values(current)
             estimate.insert(A(piece.index), gtsam.Pose3(T_map_axis))
             if piece.index > 0 and estimate.exists(A(piece.index - 1)):
-                factors.add(
-                    make_joint_between_factor(
-                        A(piece.index - 1), A(piece.index), np.radians(est_cfg.joint_sigma_deflection_deg),
-                        est_cfg.joint_sigma_offset_m, estimate,
-                    )
-                )
+                factors.add(self._continuity_factor(piece.index, k, estimate))
         else:
             estimate = gtsam.Values(current)
         if not estimate.exists(X(k)):
@@ -327,12 +337,25 @@ class PipeSlam:
         axis_fit = AxisFit(
             direction_base=d_base, point_base=fit.point, radius_m=fit.radius_m,
             sigma_direction_rad=sig_dir, sigma_offset_m=sig_off,
-            sigma_radius_m=fit.radius_sigma_m * self._est.axis_sigma_scale,
+            sigma_radius_m=max(fit.radius_sigma_m * self._est.axis_sigma_scale, self._est.axis_sigma_floor_m),
         )
         for factor in make_axis_fit_factors(X(k), A(piece.index), R(piece.index), axis_fit, estimate):
             factors.add(factor)
         stamps[A(piece.index)] = distance
         stamps[R(piece.index)] = distance
+
+    def _continuity_factor(self, j: int, k: int, estimate: gtsam.Values) -> gtsam.NonlinearFactor:
+        """Joint (small deflection, fits on consecutive keyframes) or bend (coplanar axes) factor."""
+        est = self._est
+        x_prev = estimate.atPose3(A(j - 1)).rotation().matrix()[:, 0]
+        x_new = estimate.atPose3(A(j)).rotation().matrix()[:, 0]
+        angle = np.degrees(np.arccos(np.clip(float(x_prev @ x_new), -1.0, 1.0)))
+        contiguous = self._pieces.pieces[j - 1].last_keyframe == k - 1
+        if contiguous and angle <= est.joint_max_deflection_deg:
+            return make_joint_between_factor(
+                A(j - 1), A(j), np.radians(est.joint_sigma_deflection_deg), est.joint_sigma_offset_m, estimate
+            )
+        return make_bend_factor(A(j - 1), A(j), est.joint_sigma_offset_m)
 
     # --- output ----------------------------------------------------------------
     def finish(self) -> RunProducts:

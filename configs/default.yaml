@@ -39,18 +39,23 @@ estimator:
   keyframe_distance_m: 0.03
   keyframe_max_interval_s: 2.0
   online_lag_m: 1.5
-  encoder_sigma_rel: 0.01
-  encoder_sigma_floor_m: 0.0005
+  encoder_scale_sigma_rel: 0.02
+  encoder_sigma_rel: 0.003
+  encoder_sigma_floor_m: 0.0003
   nonholonomic_sigma_rel: 0.02
   gyro_sigma_rad_per_m: 0.003
   gyro_sigma_floor_rad: 0.0002
   attitude_sigma_deg: 0.15
-  encoder_kernel: huber
+  encoder_kernel: cauchy
   icp_information_scale: 0.5
   axis_window_m: [0.0, 1.5]
   axis_sigma_scale: 3.0
+  axis_sigma_floor_m: 0.0002
+  axis_sigma_floor_deg: 0.05
+  axis_max_misfit: 2.5
   piece_max_angle_deg: 0.5
   piece_max_length_m: 5.0
+  joint_max_deflection_deg: 10.0
   joint_sigma_deflection_deg: 5.0
   joint_sigma_offset_m: 0.005
   map_voxel_m: 0.005

@@ -175,7 +175,8 @@ class FrontendConfig(_Section):
 class EstimatorConfig(_Section):
     """Factor-graph settings: keyframes, noise models of each factor, the online window.
 
-    Odometry noise per keyframe step of length Δd: along-track
+    Odometry noise per keyframe step of length Δd, beyond the encoder's scale
+    error (one variable with prior σ ``encoder_scale_sigma_rel``): along-track
     σ = ``encoder_sigma_rel``·Δd + ``encoder_sigma_floor_m``; lateral and
     vertical (non-holonomic) σ = ``nonholonomic_sigma_rel``·Δd + floor;
     rotation σ = ``gyro_sigma_rad_per_m``·Δd + ``gyro_sigma_floor_rad``.
@@ -184,13 +185,16 @@ class EstimatorConfig(_Section):
     keyframe_distance_m: float = Field(0.03, gt=0.0, description="ring keyframe spacing")
     keyframe_max_interval_s: float = Field(2.0, gt=0.0)
     online_lag_m: float = Field(1.5, gt=0.0, description="window of --mode online, metres of travel")
-    encoder_sigma_rel: float = Field(0.01, gt=0.0)
-    encoder_sigma_floor_m: float = Field(0.0005, gt=0.0)
+    encoder_scale_sigma_rel: float = Field(
+        0.02, gt=0.0, description="prior on the encoder's scale error (a variable of the graph)"
+    )
+    encoder_sigma_rel: float = Field(0.003, gt=0.0, description="random step error beyond the scale")
+    encoder_sigma_floor_m: float = Field(0.0003, gt=0.0)
     nonholonomic_sigma_rel: float = Field(0.02, gt=0.0)
     gyro_sigma_rad_per_m: float = Field(0.003, gt=0.0)
     gyro_sigma_floor_rad: float = Field(2e-4, gt=0.0)
     attitude_sigma_deg: float = Field(0.15, gt=0.0)
-    encoder_kernel: Literal["none", "huber", "cauchy"] = "huber"
+    encoder_kernel: Literal["none", "huber", "cauchy"] = "cauchy"
     icp_information_scale: float = Field(
         0.5, gt=0.0, le=1.0, description="share of the ICP information used (the wall is also in the axis factors)"
     )
@@ -198,8 +202,18 @@ class EstimatorConfig(_Section):
         (0.0, 1.5), description="LiDAR: axial range ahead of the base whose wall points fit the local axis"
     )
     axis_sigma_scale: float = Field(3.0, ge=1.0, description="inflation of the local fit's covariance")
+    axis_sigma_floor_m: float = Field(
+        2e-4, gt=0.0, description="smallest axis-offset and radius sigma of one keyframe's fit"
+    )
+    axis_sigma_floor_deg: float = Field(0.05, gt=0.0, description="smallest axis-direction sigma of one fit")
+    axis_max_misfit: float = Field(
+        2.5, gt=0.0, description="no axis factor where the fit's σ0 exceeds this many point sigmas (bends)"
+    )
     piece_max_angle_deg: float = Field(0.5, gt=0.0, description="a new pipe piece when the axis turns more")
     piece_max_length_m: float = Field(5.0, gt=0.0)
+    joint_max_deflection_deg: float = Field(
+        10.0, gt=0.0, description="consecutive pieces turning more (or with unfitted keyframes between) meet in a bend"
+    )
     joint_sigma_deflection_deg: float = Field(5.0, gt=0.0, description="between consecutive pieces")
     joint_sigma_offset_m: float = Field(0.005, gt=0.0)
     map_voxel_m: float = Field(0.005, gt=0.0, description="voxel of the fused map")

@@ -49,6 +49,7 @@ from pipeslam.errors import EstimationError, InputError
 
 __all__ = [
     "CylinderFit",
+    "CylinderInit",
     "axis_frame",
     "cylinder_residuals",
     "fit_cylinder",
@@ -117,6 +118,10 @@ class CylinderFit:
         return 4.0 * self.radius_sigma_m
 
 
+CylinderInit = CylinderFit | tuple[ArrayLike, ArrayLike, float]
+"""A start for a fit: a previous fit or ``(axis point, direction, radius)``."""
+
+
 def cylinder_residuals(
     points: ArrayLike, point: ArrayLike, direction: ArrayLike, radius: float
 ) -> FloatArray:
@@ -183,7 +188,7 @@ def _check_points(points: ArrayLike, minimum: int) -> FloatArray:
     return p
 
 
-def _unpack_init(init: object) -> tuple[FloatArray, FloatArray, float]:
+def _unpack_init(init: CylinderInit) -> tuple[FloatArray, FloatArray, float]:
     if isinstance(init, CylinderFit):
         return init.point, init.direction, init.radius_m
     if not isinstance(init, tuple | list) or len(init) != 3:
@@ -229,7 +234,7 @@ def _finish(
     )
 
 
-def fit_cylinder_paper(points: ArrayLike, init: object = None) -> CylinderFit:
+def fit_cylinder_paper(points: ArrayLike, init: CylinderInit | None = None) -> CylinderFit:
     """The LiDAR paper's fit: unweighted Levenberg–Marquardt over ``[Y0, Z0, R, φ, θ]``.
 
     The paper's pipe ran along x and its axis point had X fixed.  Here the fixed
@@ -290,7 +295,13 @@ def _lm_local(
     radius: float,
     max_iterations: int,
 ) -> tuple[FloatArray, FloatArray, float, int, bool]:
-    """Weighted LM whose frame follows the current axis (no singularity for any direction)."""
+    """Weighted LM whose frame follows the current axis (no singularity for any direction).
+
+    Each iteration solves ``(JᵀWJ + λ diag(JᵀWJ)) δ = −JᵀWe`` at ``x = (0, 0, R, 0, 0)``
+    in the axis frame, moves the axis by ``δ`` and re-centres the frame on it; ``λ``
+    grows tenfold on a rejected step and shrinks tenfold on an accepted one.
+    Returns the axis point, direction, radius, iterations and whether it converged.
+    """
     lam = 1e-3
     T = axis_frame(point, direction)
     x = np.array([0.0, 0.0, radius, 0.0, 0.0])
@@ -350,9 +361,8 @@ def _gate(
 ) -> BoolArray:
     """Points whose normalised residual ``|eᵢ √wᵢ|`` is below k × the inliers' robust scale."""
     z = np.abs(cylinder_residuals(points, point, d, r)) * np.sqrt(w / np.mean(w[inliers]))
-    scale = max(
-        _MAD_TO_SIGMA * float(np.median(z[inliers])), 1e-9 * max(r, 1.0)
-    )  # floor: round-off
+    round_off = 1e-9 * max(r, 1.0)  # the floor of the scale on noise-free data
+    scale = max(_MAD_TO_SIGMA * float(np.median(z[inliers])), round_off)
     return (w > 0) & (z <= _GATE_K * scale)
 
 
@@ -361,7 +371,7 @@ def fit_cylinder(
     *,
     weights: ArrayLike | None = None,
     sigmas: ArrayLike | None = None,
-    init: object = None,
+    init: CylinderInit | None = None,
     radius_range: tuple[float, float] | None = None,
     robust: bool = True,
     max_iterations: int = 50,
@@ -374,7 +384,8 @@ def fit_cylinder(
     points : array-like, shape (N, 3)
         Points on the surface (any frame), m.
     weights : array-like, shape (N,), optional
-        Non-negative weights (0 drops a point), multiplied with ``1/σᵢ²``.
+        Non-negative weights (0 drops a point), multiplied with ``1/σᵢ²``; the product
+        is normalised to mean 1 over the inliers, so ``σ0`` stays in metres.
     sigmas : array-like, shape (N,), optional
         1σ radial noise of each point (from range and incidence), m.
     init : CylinderFit or (point, direction, radius), optional

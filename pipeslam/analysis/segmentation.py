@@ -1,20 +1,24 @@
 """Finding one cylinder in a cluttered cloud: remove large planes, search candidates, refine.
 
-Recipe (:func:`find_cylinder`), every scale derived from the radius range
-``[r_min, r_max]`` so that nothing depends on a particular scene:
+Recipe (:func:`find_cylinder`); every scale comes from the radius range
+``[r_min, r_max]`` and the cloud's own spacing and roughness, nothing from a
+particular scene:
 
-1. Voxel-downsample a working copy at ``v = r_max / 20``.
-2. Remove dominant planes: open3d RANSAC ``segment_plane`` with threshold ``v``,
-   repeatedly, while the plane found is *much larger than any cylinder of the
-   range* — its inliers' second principal width ``2√3·σ₂`` exceeds ``3 r_max``
-   (a cylinder of radius ``r ≤ r_max`` can only lend a plane a band of width
-   ``2√(2 r v) ≪ 3 r_max``) — and holds at least 2 % of the cloud.
-3. Cylinder candidates from point+normal pairs ``≤ r_max`` apart
-   (:func:`pipeslam.cylinder.ransac_cylinder`, MSAC score with threshold ``v`` and
-   normals within 30° of radial), the best few re-scored on the whole working cloud.
-4. The best candidate's inliers are clustered (DBSCAN, ``eps = 3v``); the largest
-   cluster, at full resolution, is refined by the robust weighted LM
-   (:func:`pipeslam.cylinder.fit_cylinder`).
+1. A working copy voxel-downsampled at ``v = r_max / 20``; its median point
+   spacing ``h`` and roughness ``ρ`` (scatter off local planes, k = 16) give
+   the inlier threshold ``t = max(v, 2ρ)`` and the cluster radius
+   ``ε = 3 max(v, h)``.
+2. Dominant planes removed (:func:`remove_planes`): open3d RANSAC planes with
+   threshold ``t``, while the plane is *much larger than any cylinder of the
+   range* (its median local narrow width exceeds ``2.5 r_max``).
+3. Up to 40 ranked cylinder hypotheses from pairs of points ``≤ r_max`` apart
+   with their normals (:func:`pipeslam.cylinder_ransac.rank_cylinder_hypotheses`,
+   MSAC with ``t``, normals within 30° of radial).
+4. For the 3 best distinct hypotheses: the largest DBSCAN cluster (``ε``) of its
+   inliers, the full-resolution points within ``ε`` of it refined by the robust
+   weighted LM (:func:`pipeslam.cylinder.fit_cylinder`), the cluster regrown
+   from the refined cylinder and refitted until it settles.
+5. The refined candidate of least MSAC cost on the union of their points wins.
 
 Without a radius range there is no scale to tell a table from a pipe wall: the
 cloud is taken to be mostly one cylinder and fitted directly.
@@ -176,8 +180,9 @@ def find_cylinder(
 
     With ``radius_range`` the cloud may hold planes and clutter (see the module
     notes); without it the cloud is fitted directly by the robust fit.
-    ``paper=True`` refines the selected points with the paper's unweighted LM
-    (:func:`pipeslam.cylinder.fit_cylinder_paper`) instead.
+    ``paper=True`` refines the selected points (all of them without a range) with
+    the paper's unweighted LM (:func:`pipeslam.cylinder.fit_cylinder_paper`),
+    started from the robust fit.
 
     Raises
     ------
@@ -188,7 +193,9 @@ def find_cylinder(
     """
     method = "paper-lm" if paper else "robust-lm"
     if radius_range is None:
-        fit = fit_cylinder_paper(points) if paper else fit_cylinder(points, seed=seed)
+        fit = fit_cylinder(points, seed=seed)
+        if paper:  # the robust fit only picks the basin and the fixed axis
+            fit = fit_cylinder_paper(points, init=fit)
         return CylinderSearch(fit, np.arange(len(points)), np.empty((0, 4)), method)
     r_min, r_max = float(radius_range[0]), float(radius_range[1])
     if not 0.0 <= r_min < r_max:

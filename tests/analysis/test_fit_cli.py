@@ -79,7 +79,7 @@ def test_mug_axis_is_the_table_normal_and_fits_better_than_pcls(mug):
     assert np.linalg.norm(np.cross(PCL_POINT - point, axis)) < 0.015
 
 
-@pytest.mark.parametrize("radius_range", [None, ("0", "0.2")])
+@pytest.mark.parametrize("radius_range", [None, ("0", "0.1"), ("0", "0.2")])
 def test_lamppost_radius(tmp_path, radius_range):
     """A tapered pole (about 6 cm at the foot, 3 cm at the top): about 4.4 cm overall."""
     args = [LAMPPOST] if radius_range is None else [LAMPPOST, "--radius-range", *radius_range]

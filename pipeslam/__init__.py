@@ -17,8 +17,8 @@ __all__ = [
     "ConfigError",
     "EstimationError",
     "InputError",
-    "PipeslamError",
     "PipeslamConfig",
+    "PipeslamError",
     "__version__",
     "load_config",
 ]

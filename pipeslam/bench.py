@@ -70,7 +70,7 @@ def _child(mission_dir: str, run_dir: str, method: str, mode: str, conn: Any) ->
         conn.send({"scores": scores, "wall_s": wall, "peak_rss_mb": peak})
     except PipeslamError as err:
         conn.send({"error": str(err)})
-    except Exception as err:  # noqa: BLE001 - a crash of one method must not end the benchmark
+    except Exception as err:
         conn.send({"error": f"{type(err).__name__}: {err}"})
     finally:
         conn.close()

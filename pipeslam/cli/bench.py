@@ -5,29 +5,38 @@ from __future__ import annotations
 import sys
 import tempfile
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
 from pipeslam.bench import BENCH_METHODS, format_markdown, rows_as_dicts, run_bench
+from pipeslam.cli.options import Overrides
 from pipeslam.io.atomic import write_json, write_text
 
 
 def command(
-    scenarios: list[str] = typer.Option(["lab", "sewer", "pirate"], "--scenarios", help="Scenario names or YAML files (repeatable)."),
-    methods: list[str] = typer.Option(list(BENCH_METHODS), "--methods", help="Methods to compare (repeatable)."),
-    seeds: int = typer.Option(1, "--seeds", min=1, help="Number of seeds per scenario (seeds 1..N)."),
-    first_seed: int = typer.Option(101, "--first-seed", help="First seed (held out from tuning by default)."),
-    set_: list[str] = typer.Option(None, "--set", "-s", help="Scenario override key=value (repeatable)."),
-    work: Path = typer.Option(None, "--work", help="Keep missions and runs here (default: a temporary folder)."),
-    markdown: Path = typer.Option(None, "--markdown", help="Also write the table as Markdown to this file."),
-    json_out: Path = typer.Option(None, "--json", help="Also write the rows as JSON to this file."),
+    scenarios: Annotated[
+        list[str] | None, typer.Option("--scenarios", help="Scenario names or YAML files (repeatable).")
+    ] = None,
+    methods: Annotated[
+        list[str] | None, typer.Option("--methods", help=f"Methods to compare (repeatable): {', '.join(BENCH_METHODS)}.")
+    ] = None,
+    seeds: Annotated[int, typer.Option("--seeds", min=1, help="Number of seeds per scenario.")] = 1,
+    first_seed: Annotated[int, typer.Option("--first-seed", help="First seed (held out from tuning).")] = 101,
+    set_: Overrides = None,
+    work: Annotated[
+        Path | None, typer.Option("--work", help="Keep missions and runs here (default: a temporary folder).")
+    ] = None,
+    markdown: Annotated[Path | None, typer.Option("--markdown", help="Also write the table as Markdown.")] = None,
+    json_out: Annotated[Path | None, typer.Option("--json", help="Also write the rows as JSON.")] = None,
 ) -> None:
     """Run the methods on the same missions and print one table with ratios against the baselines."""
     seed_list = list(range(first_seed, first_seed + seeds))
-    command_line = "pipeslam bench " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else "pipeslam bench"
+    command_line = "pipeslam " + " ".join(sys.argv[1:]) if len(sys.argv) > 1 else "pipeslam bench"
     with tempfile.TemporaryDirectory(prefix="pipeslam-bench-") as tmp:
         work_dir = work or Path(tmp)
-        rows = run_bench(scenarios, methods, seed_list, work_dir, set_ or [])
+        rows = run_bench(scenarios or ["lab", "sewer", "pirate"], methods or list(BENCH_METHODS),
+                         seed_list, work_dir, set_ or [])
     table = format_markdown(rows, command_line)
     typer.echo(table)
     if markdown is not None:

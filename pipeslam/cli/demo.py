@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
@@ -13,9 +14,11 @@ DEMO_SCENARIO = "demo"
 
 
 def command(
-    out: Path = typer.Option(Path("pipeslam-demo"), "--out", "-o", help="Folder for the mission, the run and the scores."),
-    seed: int = typer.Option(7, "--seed", help="Seed of the simulated mission."),
-    mode: str = typer.Option("batch", "--mode", help="batch or online."),
+    out: Annotated[
+        Path, typer.Option("--out", "-o", help="Folder for the mission, the run and the scores.")
+    ] = Path("pipeslam-demo"),
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the simulated mission.")] = 7,
+    mode: Annotated[str, typer.Option("--mode", help="batch or online.")] = "batch",
 ) -> None:
     """Simulate the built-in mission and run the whole pipeline on it (no input needed)."""
     from pipeslam.cli.evaluate import show_summary

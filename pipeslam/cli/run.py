@@ -3,22 +3,29 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
-from pipeslam.cli.options import CONFIG_OPTION, SET_OPTION
+from pipeslam.cli.options import ConfigFiles, Overrides
 from pipeslam.errors import ConfigError
 from pipeslam.pipeline import METHODS, resolve_config, run_mission
 
 
 def command(
-    mission: Path = typer.Argument(..., help="ROS 1 .bag, ROS 2 folder/.db3/.mcap, log folder, or a `pipeslam simulate` folder."),
-    out: Path = typer.Option(Path("pipeslam-run"), "--out", "-o", help="Output folder."),
-    mode: str = typer.Option("batch", "--mode", help="batch (smooth the whole mission) or online (iSAM2, keyframe by keyframe)."),
-    method: str = typer.Option("pipeslam", "--method", help=f"One of: {', '.join(METHODS)}."),
-    realtime: bool = typer.Option(False, "--realtime", help="online only: replay at sensor rate and report latency."),
-    config: list[Path] = CONFIG_OPTION,
-    set_: list[str] = SET_OPTION,
+    mission: Annotated[
+        Path, typer.Argument(help="ROS 1 .bag, ROS 2 folder/.db3/.mcap, log folder, or a `pipeslam simulate` folder.")
+    ],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("pipeslam-run"),
+    mode: Annotated[
+        str, typer.Option("--mode", help="batch (smooth the whole mission) or online (fixed-lag, keyframe by keyframe).")
+    ] = "batch",
+    method: Annotated[str, typer.Option("--method", help=f"One of: {', '.join(METHODS)}.")] = "pipeslam",
+    realtime: Annotated[
+        bool, typer.Option("--realtime", help="online only: replay at sensor rate and report latency.")
+    ] = False,
+    config: ConfigFiles = None,
+    set_: Overrides = None,
 ) -> None:
     """Estimate the trajectory, map, diameters and anomalies of one mission."""
     if mode not in ("batch", "online"):

@@ -5,12 +5,10 @@ from __future__ import annotations
 import gtsam
 import numpy as np
 import pytest
-
+from factor_checks import assert_jacobians_match, random_pose
 from pipeslam.factors.encoder import make_encoder_factor
 from pipeslam.factors.keys import S, X
 from pipeslam.factors.wheel_scale import make_scale_prior, make_scaled_encoder_factor
-
-from factor_checks import assert_jacobians_match, random_pose
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

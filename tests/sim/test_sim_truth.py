@@ -140,3 +140,24 @@ def test_base_rides_below_the_axis_and_rolls_about_it() -> None:
     # standing still at the start: identical poses
     still = sim.motion.pose(np.array([0.0, 0.25, 0.49]))
     np.testing.assert_allclose(still - still[0], 0.0, atol=1e-15)
+
+
+def test_stamps_as_drivers_write_them() -> None:
+    lidar = simulate_mission(scenario(lidar={"points_per_second": 2000.0}), seed=1)
+    ring = simulate_mission(scenario("ring", ring={"jitter_ms": 2.0, "rate_hz": 15.0, "n_angles": 60},
+                                     robot={"start_m": 0.3, "travel_m": 1.0, "speed_mps": 0.2, "ramp_s": 0.5,
+                                            "standstill_s": 0.5}), seed=1)
+    streams = {}
+    for name, sim in (("lidar", lidar), ("ring", ring)):
+        messages = list(sim.messages())
+        stamps = np.array([m.t_ns for m in messages])
+        assert np.all(np.diff(stamps) >= 0)
+        by_role = {role: np.array([m.t_ns for m in messages if m.role is role]) for role in Role}
+        np.testing.assert_array_equal(np.diff(by_role[Role.IMU]), 5_000_000)  # 200 Hz
+        frames = by_role[Role.LIDAR if name == "lidar" else Role.RING]
+        assert sim.truth_trajectory.t_ns.tolist() == sorted(set(frames.tolist()))
+        streams[name] = frames
+    np.testing.assert_array_equal(np.diff(streams["lidar"]), 100_000_000)  # frame starts at 10 Hz
+    ring_t = streams["ring"] * 1e-9
+    jitter = ring_t - ring_t[0] - np.arange(len(ring_t)) / 15.0
+    assert abs(np.std(jitter) - 0.002) < 0.0006

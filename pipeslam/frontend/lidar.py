@@ -15,7 +15,10 @@ and for each keyframe that closes:
    incidence on the fitted wall,
 6. register the non-debris, non-beyond-end points by point-to-plane ICP
    against the local map of the previous keyframes, seeded by the predicted
-   relative pose, giving ``T_prev_curr`` and its 6×6 information,
+   relative pose, giving ``T_prev_curr`` and its 6×6 information; the Tukey
+   kernel is ``frontend.lidar.robust_kernel_m`` for the first registration and
+   then ``min(robust_kernel_m, 4.685 σ̂)`` with σ̂ the previous registration's
+   residual scale (a kernel many σ wide lets ICP slide along the pipe),
 7. add the keyframe to the local map at that relative pose.
 
 ``poses_at(t_ns: (K,) int64) -> (K, 4, 4)`` returns the predicted
@@ -52,6 +55,7 @@ __all__ = ["LidarFrontend", "LidarKeyframe", "run_lidar_frontend"]
 
 FloatArray = NDArray[np.float64]
 log = logging.getLogger(__name__)
+_TUKEY_95 = 4.685  # Tukey biweight constant for 95 % efficiency, in residual sigmas
 
 
 @dataclass(slots=True)
@@ -100,6 +104,7 @@ class LidarFrontend:
             voxel_m=self.cfg.local_map_voxel_m, max_keyframes=self.cfg.local_map_keyframes
         )
         self._last: LidarKeyframe | None = None
+        self._kernel_m = self.cfg.robust_kernel_m
         nominal = config.pipe.nominal_diameter_m
         self._radius_range = None if nominal is None else (0.25 * nominal, 1.0 * nominal)
 
@@ -190,11 +195,14 @@ class LidarFrontend:
                 self._local_map.points,
                 T_pred,
                 max_correspondence_m=cfg.max_correspondence_m,
-                robust_kernel_m=cfg.robust_kernel_m,
+                robust_kernel_m=self._kernel_m,
                 max_iterations=cfg.max_iterations,
                 normal_radius_m=cfg.normal_radius_m,
             )
             T_prev_curr = keyframe.registration.T_target_source
+            self._kernel_m = min(
+                cfg.robust_kernel_m, _TUKEY_95 * keyframe.registration.residual_sigma_m
+            )
         except EstimationError as err:
             log.warning(
                 "keyframe at t_ns=%d: registration failed (%s); using the prediction",

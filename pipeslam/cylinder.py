@@ -389,7 +389,8 @@ def fit_cylinder(
     sigmas : array-like, shape (N,), optional
         1σ radial noise of each point (from range and incidence), m.
     init : CylinderFit or (point, direction, radius), optional
-        Start; by default RANSAC on point+normal pairs (:func:`ransac_cylinder`, median score).
+        Start; by default RANSAC on point+normal pairs
+        (:func:`pipeslam.cylinder_ransac.ransac_cylinder`, least-median score).
     radius_range : (min, max), optional
         Allowed radii (m); hypotheses outside are discarded and a result outside raises.
     robust : bool

@@ -43,8 +43,8 @@ __all__ = ["CylinderSearch", "find_cylinder", "remove_planes"]
 _log = logging.getLogger(__name__)
 
 _VOXELS_PER_RMAX = 20.0
-_PLANE_WIDTH_PER_RMAX = 2.5
-_MIN_PLANE_FRACTION = 0.02
+_PLANE_OVER_STRIP = 1.5
+_MIN_PLANE_FRACTION = 0.05
 _ROUGHNESS_TO_THRESHOLD = 2.0
 _MAX_PLANES = 10
 _N_HYPOTHESES = 3000
@@ -79,16 +79,16 @@ class CylinderSearch:
 def local_width(uv: NDArray[np.float64], half_side: float) -> float:
     """Median over points of the local narrow width of a 2-D point set, m.
 
-    Around each point the points within a square of half-side ``half_side``
-    (m) are taken; their narrow width is ``2√3·σ_min`` (the side of a filled
-    square, the width of a strip).  Moments are box-summed over a grid of
-    cells of ``half_side / 4`` with integral images (vectorised).
+    Around each point the points within a square of about half-side
+    ``half_side`` (m; the 9 × 9 grid cells of side ``half_side / 4.5`` centred on
+    the point's cell) are taken; their narrow width is ``2√3·σ_min`` (the side of
+    a filled square, the width of a strip).  The moments are box-summed with
+    integral images (vectorised).
     """
-    cell = half_side / 4.0
-    ij = np.floor((uv - uv.min(axis=0)) / cell).astype(np.int64)
+    cell = half_side / 4.5
+    xy = uv - uv.min(axis=0)
+    ij = np.floor(xy / cell).astype(np.int64)
     shape = tuple(ij.max(axis=0) + 1)
-    rel = uv - (ij + 0.5) * cell  # keep the moments local for accuracy
-    xy = (ij + 0.5) * cell + rel
     moments = np.zeros((6, shape[0] + 9, shape[1] + 9))
     values = [
         np.ones(len(uv)),
@@ -116,14 +116,18 @@ def remove_planes(
 ) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
     """Mask of points off the dominant large planes, and those planes (P, 4).
 
-    A RANSAC plane (open3d ``segment_plane``, distance ``threshold``, m) is removed
-    when it is much larger than any cylinder of radius ``≤ r_max``: the median
-    local narrow width of its inliers within ``±2 r_max`` (:func:`local_width`)
-    exceeds ``2.5 r_max``.  A cylinder can lend a plane only a strip no wider than
-    ``2 r_max`` (a pole and a lamp head are coplanar, not a plane), a filled plane
-    measures ``4 r_max``.  A plane must also hold ≥ 2 % of the points.  The search
-    stops at the first plane that does not qualify.
+    A RANSAC plane (open3d ``segment_plane``, distance ``t = threshold``, m) is
+    removed when it is much wider than any cylinder of radius ``≤ r_max`` can make
+    it: a plane tangent to such a cylinder holds a strip of width at most
+    ``w = 2 min(r_max, √(2 r_max t))``, and the plane must measure ``1.5 w`` or
+    more as the median local narrow width of its inliers within about ``±2 r_max``
+    (:func:`local_width`; a filled plane measures ``4 r_max``, a pole seen
+    with its lamp head, coplanar but no plane, its own thickness).  A plane must
+    also hold ≥ 5 % of the points.  The search stops at the first plane that does
+    not qualify.  (A heuristic: a plane through a cylinder's axis holds two lines
+    ``2r`` apart, but it never wins the RANSAC vote against a real plane.)
     """
+    strip = 2.0 * min(r_max, float(np.sqrt(2.0 * r_max * threshold)))
     keep = np.ones(len(points), dtype=bool)
     planes: list[NDArray[np.float64]] = []
     o3d.utility.random.seed(seed)
@@ -139,7 +143,7 @@ def remove_planes(
         _, vectors = np.linalg.eigh(np.cov(points[index].T))
         width = local_width(points[index] @ vectors[:, 1:], 2.0 * r_max)
         _log.debug("plane %s: %d points, local width %.3g m", np.round(model, 4), len(index), width)
-        if width < _PLANE_WIDTH_PER_RMAX * r_max:
+        if width < _PLANE_OVER_STRIP * strip:
             break
         keep[index] = False
         planes.append(np.asarray(model, dtype=np.float64))

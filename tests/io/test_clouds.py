@@ -41,13 +41,14 @@ def test_open3d_formats_round_trip(tmp_path, points, suffix, options):
     np.testing.assert_array_equal(attributes["intensity"], np.arange(len(points)))
 
 
-def test_las_round_trip(tmp_path, points):
+@pytest.mark.parametrize("suffix", [".las", ".laz"])
+def test_las_and_laz_round_trip(tmp_path, points, suffix):
     las = laspy.create(point_format=1, file_version="1.2")
     las.header.scales = [1e-4] * 3
     las.header.offsets = [0.0] * 3
     las.x, las.y, las.z = points.T
     las.intensity = np.arange(len(points), dtype=np.uint16)
-    path = tmp_path / "cloud.las"
+    path = tmp_path / f"cloud{suffix}"
     las.write(path)
     xyz, attributes = read_cloud(path)
     np.testing.assert_allclose(xyz, points, atol=1e-4)

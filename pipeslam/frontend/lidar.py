@@ -144,10 +144,9 @@ class LidarFrontend:
         points, inverse = voxel_downsample_indexed(agg.points_base, cfg.voxel_m)
         counts = np.bincount(inverse, minlength=len(points)).astype(float)
         range_m = np.bincount(inverse, agg.range_m, len(points)) / counts
-        ray = np.column_stack(
-            [np.bincount(inverse, agg.ray_base[:, k], len(points)) for k in range(3)]
-        )
-        ray /= np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-12)
+        ray_sum = np.zeros((len(points), 3))
+        np.add.at(ray_sum, inverse, agg.ray_base)
+        ray = ray_sum / np.maximum(np.linalg.norm(ray_sum, axis=1, keepdims=True), 1e-12)
         divergence = np.radians(cfg.beam_divergence_deg)
 
         def sigma_for(fit: LocalPipeFit | None) -> FloatArray | None:

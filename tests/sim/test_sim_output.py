@@ -103,3 +103,24 @@ def test_cli_simulate_writes_the_folder_and_maps_errors(tmp_path: Path, capsys: 
     assert {p.name for p in (tmp_path / "m").iterdir()} == {"mission", "mission.yaml", "truth.tum", "truth.json"}
     assert main(["simulate", "lab", "--out", str(tmp_path / "x"), "--format", "logs"]) == 2
     assert "has a LiDAR" in capsys.readouterr().err
+
+
+def test_pointcloud2_and_jointstate_round_trip(tmp_path: Path) -> None:
+    sc = scenario(lidar={"points_per_second": 3000.0, "msgtype": "sensor_msgs/msg/PointCloud2"},
+                  encoder={"msgtype": "sensor_msgs/msg/JointState", "wheel_radius_m": 0.04})
+    sim = simulate_mission(sc, seed=3)
+    scans = [m.record for m in sim.messages() if m.role is Role.LIDAR]
+    enc = np.array([m.record.distance_m for m in sim.messages() if m.role is Role.ENCODER])
+    out = write_simulation(sc, tmp_path, seed=3, fmt="ros2")
+    with open_mission(out) as mission:
+        kinds = {s.role: s.msgtype for s in mission.streams}
+        back = list(mission.messages({Role.LIDAR, Role.ENCODER}))
+    assert kinds[Role.LIDAR] == "sensor_msgs/msg/PointCloud2"
+    assert kinds[Role.ENCODER] == "sensor_msgs/msg/JointState"
+    back_scans = [m.record for m in back if m.role is Role.LIDAR]
+    back_enc = np.array([m.record.distance_m for m in back if m.role is Role.ENCODER])
+    np.testing.assert_allclose(back_enc, enc, atol=1e-9)
+    for a, b in zip(scans, back_scans, strict=True):
+        np.testing.assert_allclose(b.points, a.points, atol=1e-6)
+        np.testing.assert_array_equal(b.point_offset_ns, a.point_offset_ns)
+        np.testing.assert_array_equal(b.tag, a.tag)

@@ -130,14 +130,19 @@ class LidarFrontend:
             points_odom = transform_points(T_odom_lidar, clean.points_lidar)
         ranges = np.linalg.norm(clean.points_lidar, axis=1)
         if self._aggregator.add(scan.t_ns, points_odom, ranges, T_odom_lidar, T_odom_base):
-            return self._finish(self._aggregator.close(), poses_at)
+            return self._finish(self._aggregator.close())
         return None
 
     def flush(self, poses_at: PosesAt) -> LidarKeyframe | None:
-        """Close the keyframe being gathered (at the end of a mission), if it holds any frame."""
-        return self._finish(self._aggregator.close(), poses_at)
+        """Close the keyframe being gathered (at the end of a mission), if it holds any frame.
 
-    def _finish(self, agg: AggregatedKeyframe | None, poses_at: PosesAt) -> LidarKeyframe | None:
+        ``poses_at`` is the streaming interface's; the frames gathered are
+        already deskewed and posed, so it is not called again here.
+        """
+        del poses_at
+        return self._finish(self._aggregator.close())
+
+    def _finish(self, agg: AggregatedKeyframe | None) -> LidarKeyframe | None:
         if agg is None:
             return None
         cfg = self.cfg

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeslam.config import load_config
+from pipeslam.errors import ConfigError
 from pipeslam.geometry import invert, make_transform, matrix_from_rpy, rpy_from_matrix
 from pipeslam.sim.inertial import EncoderModel, ImuModel
 from pipeslam.sim.lidar import simulate_scan
@@ -57,6 +58,8 @@ class SimulatedMission:
     """
 
     def __init__(self, scenario: Scenario, seed: int) -> None:
+        if int(seed) < 0 or scenario.pipe.seed < 0:
+            raise ConfigError(f"--seed {seed} / pipe.seed {scenario.pipe.seed}: seeds must be 0 or more")
         self.scenario = scenario
         self.seed = int(seed)
         self.pipe = build_pipe(scenario.pipe, scenario.length_m)

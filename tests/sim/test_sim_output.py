@@ -84,6 +84,8 @@ def test_scenario_errors_name_the_key(tmp_path: Path) -> None:
         load_scenario("lab", ["robot.sped_mps=0.2"])
     with pytest.raises(ConfigError, match=r"scenario 'nowhere': not a file and not one of .*lab"):
         load_scenario("nowhere")
+    with pytest.raises(ConfigError, match=r"--seed -1 / pipe.seed 0: seeds must be 0 or more"):
+        simulate_mission(load_scenario("lab"), seed=-1)
     assert {"lab", "pirate", "sewer", "long", "demo", "clean"} <= set(scenario_names())
 
 

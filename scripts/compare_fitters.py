@@ -33,7 +33,7 @@ from pipeslam.cylinder import axis_frame, fit_cylinder, fit_cylinder_paper
 from pipeslam.io.atomic import write_text
 from pipeslam.io.clouds import read_cloud
 
-MUG = Path("/work/shared/data/real/pcl/table_scene_mug_stereo_textured.pcd")
+MUG = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real" / "pcl" / "table_scene_mug_stereo_textured.pcd"
 
 
 @dataclass

@@ -13,7 +13,7 @@ from pipeslam.cli.app import main
 from pipeslam.cylinder import axis_frame, cylinder_residuals
 from pipeslam.io.clouds import read_cloud
 
-REAL = Path("/work/shared/data/real/pcl")
+REAL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real" / "pcl"
 MUG = REAL / "table_scene_mug_stereo_textured.pcd"
 LAMPPOST = REAL / "lamppost.pcd"
 # PCL's cylinder-segmentation tutorial on the mug file (the shared data README)

@@ -12,7 +12,7 @@ import pytest
 from pipeslam.errors import InputError
 from pipeslam.io.clouds import load_cloud, read_cloud
 
-MUG = Path("/work/shared/data/real/pcl/table_scene_mug_stereo_textured.pcd")
+MUG = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real" / "pcl" / "table_scene_mug_stereo_textured.pcd"
 
 
 @pytest.fixture

@@ -14,7 +14,7 @@ from pipeslam.frontend.lidar_preprocess import range_mask, voxel_downsample
 from pipeslam.frontend.registration import LocalMap, register, register_coarse_to_fine
 from pipeslam.geometry import invert, make_transform, matrix_from_rpy, so3_log, transform_points
 
-SMALL_GICP = Path("/work/shared/data/real/small_gicp")
+SMALL_GICP = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real" / "small_gicp"
 
 
 def _angle_deg(R):

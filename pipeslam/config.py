@@ -241,11 +241,16 @@ class AnalysisConfig(_Section):
     deposit_min_length_m: float = Field(0.5, gt=0.0)
     deposit_clock_tolerance_deg: float = Field(60.0, ge=0.0, le=180.0)
     joint_max_length_m: float = Field(0.12, gt=0.0)
+    joint_bin_m: float = Field(0.01, gt=0.0, description="ring length of the joint-gap search")
+    joint_min_fraction: float = Field(
+        0.25, gt=0.0, le=1.0, description="share of a ring's points stepping outward at a joint"
+    )
     joint_min_width_deg: float = Field(180.0, gt=0.0, le=360.0)
     junction_min_width_deg: float = Field(20.0, gt=0.0)
     junction_min_length_m: float = Field(0.05, gt=0.0)
     junction_min_depth_m: float = Field(0.02, gt=0.0)
     bend_min_angle_deg: float = Field(5.0, gt=0.0)
+    segment_max_length_m: float = Field(3.0, gt=0.0, description="longest straight part fitted as one cylinder")
     bend_min_curvature_per_m: float = Field(0.05, gt=0.0, description="curvature above which the axis bends")
     bend_window_m: float = Field(0.25, gt=0.0, description="half-baseline of the curvature estimate")
     end_min_travel_m: float = Field(

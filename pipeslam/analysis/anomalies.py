@@ -19,9 +19,11 @@ Inward components (positive deviation) are classified as
 
 Components other than an end that reach into the first or last half profile
 step of the survey are edges of the data, not features.  Outward components
-(negative deviation, or holes in the data inside the surveyed span) are ``joint_gap`` when narrow along the axis
-(≤ ``joint_max_length_m``) and wide around (≥ ``joint_min_width_deg``), and
-``junction`` when at least ``junction_min_width_deg`` wide, at least
+(negative deviation, or holes in the data inside the surveyed span) narrow
+along the axis (≤ ``joint_max_length_m``) and wide around
+(≥ ``joint_min_width_deg``) are joints: masked here, reported by
+:mod:`pipeslam.analysis.joints` (which resolves bands narrower than a cell).
+Other outward components are a ``junction`` when at least ``junction_min_width_deg`` wide, at least
 ``junction_min_length_m`` long and ``junction_min_depth_m`` deep or open.
 Depth is the mean of the cell medians over the component's top (smoothed
 value ≥ 95 % of the peak); for a dent the peak of a quadric fitted around its
@@ -192,13 +194,17 @@ def _fill(sharp: FloatArray) -> float:
 
 
 def _surveyed_rows(grid: WallGrid) -> tuple[int, int]:
-    """First and last grid rows with at least half of their cells occupied (0, 0 if none)."""
-    rows = np.flatnonzero(np.mean(grid.count > 0, axis=1) >= 0.5)
-    return (int(rows[0]), int(rows[-1])) if rows.size else (0, 0)
+    """First and last grid row of the longest run of rows at least half occupied (0, 0 if none)."""
+    runs, n = label(np.mean(grid.count > 0, axis=1) >= 0.5)
+    if n == 0:
+        return 0, 0
+    longest = int(np.argmax(np.bincount(runs.ravel())[1:])) + 1
+    rows = np.flatnonzero(runs == longest)
+    return int(rows[0]), int(rows[-1])
 
 
 def surveyed_span(grid: WallGrid) -> tuple[float, float]:
-    """Chainage (m) where the surveyed wall begins and ends (rows at least half occupied)."""
+    """Chainage (m) where the surveyed wall begins and ends (the longest run of rows at least half occupied)."""
     first, last = _surveyed_rows(grid)
     return grid.s0_m + first * grid.step_m, grid.s0_m + (last + 1) * grid.step_m
 
@@ -256,6 +262,7 @@ def detect_wall_anomalies(
     inside = np.zeros(g.shape[0], dtype=bool)
     inside[first : last + 1] = True
     hole = inside[:, None] & (grid.support < 0.3)
+    occupancy = np.mean(grid.count > 0, axis=1)  # a hole is an opening only in a well-seen ring
     data_end = grid.s0_m + (last + 1) * grid.step_m
     edge = int(np.ceil(0.5 * cfg.profile_step_m / grid.step_m))
     found: list[Anomaly] = []
@@ -316,21 +323,13 @@ def detect_wall_anomalies(
         if rows.min() <= first + edge or rows.max() >= last - edge:
             flagged[rows, cols] = True  # where the survey begins or ends, not a feature
             continue
-        open_wall = bool(np.any(hole[rows, cols]))
+        open_wall = bool(np.any(hole[rows, cols])) and float(np.mean(occupancy[rows])) >= 0.6
         finite = np.isfinite(g[rows, cols])
         depth = -float(np.max(-g[rows, cols][finite])) if np.any(finite) else float("nan")
         length = c["end"] - c["start"]
         mid = 0.5 * (c["start"] + c["end"])
-        if (
-            length <= cfg.joint_max_length_m
-            and c["width"] >= cfg.joint_min_width_deg
-            and c["peak"] >= seed
-        ):
-            found.append(
-                Anomaly(
-                    "joint_gap", mid, c["clock"], depth, length, c["width"], c["start"], c["end"]
-                )
-            )
+        if length <= cfg.joint_max_length_m and c["width"] >= cfg.joint_min_width_deg:
+            pass  # a joint: masked here, reported by pipeslam.analysis.joints
         elif (
             c["width"] >= cfg.junction_min_width_deg
             and length >= cfg.junction_min_length_m

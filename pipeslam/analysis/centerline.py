@@ -154,12 +154,16 @@ def build_centerline(
     smooth_slices: int = 5,
     iterations: int = 4,
     min_points: int = 30,
+    mask: NDArray[np.bool_] | None = None,
+    init: Centerline | None = None,
 ) -> Centerline:
     """Estimate the pipe axis from map points (N, 3), starting from base positions (K, 3).
 
-    See the module docstring for the method.  Raises :class:`InputError` for
-    bad shapes and :class:`EstimationError` if fewer than two slices hold
-    ``min_points`` wall points.
+    See the module docstring for the method.  ``mask`` (N,) False leaves a
+    point out of the fits (e.g. one on a deposit); ``init`` re-traces from an
+    earlier centreline (the Fourier rounds only).  Chainage 0 stays at the
+    first base position.  Raises :class:`InputError` for bad shapes and
+    :class:`EstimationError` if fewer than two slices hold ``min_points`` points.
     """
     points_map = np.asarray(points_map, dtype=float)
     positions_map = np.asarray(positions_map, dtype=float)
@@ -171,9 +175,13 @@ def build_centerline(
         raise InputError(
             f"trajectory positions must have shape (K>=1, 3), got {positions_map.shape}"
         )
-    line = _make(_resample(_initial_polyline(positions_map, points_map), station_step_m))
-    line = _make(_extend(line, points_map, station_step_m))
-    for it in range(iterations):
+    use = np.ones(len(points_map), dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+    if init is None:
+        line = _make(_resample(_initial_polyline(positions_map, points_map), station_step_m))
+        line = _make(_extend(line, points_map, station_step_m))
+    else:
+        line = _make(init.points_map)
+    for it in range(0 if init is None else 1, iterations):
         wc = project_points(line, points_map)
         s0 = wc.chainage_m.min()
         n_slices = int(np.floor((wc.chainage_m.max() - s0) / slice_m)) + 1
@@ -181,11 +189,14 @@ def build_centerline(
         s_mid = s0 + (np.arange(n_slices) + 0.5) * slice_m
         base = line.point_at(s_mid)
         k = np.clip(np.searchsorted(line.chainage_m, s_mid), 0, len(line.chainage_m) - 1)
-        count = np.bincount(idx, minlength=n_slices)
+        count = np.bincount(idx, weights=use.astype(float), minlength=n_slices)
         right = np.cross(line.tangent[k], line.up[k])
         if it == 0:
             sums = np.stack(
-                [np.bincount(idx, weights=points_map[:, i], minlength=n_slices) for i in range(3)],
+                [
+                    np.bincount(idx, weights=points_map[:, i] * use, minlength=n_slices)
+                    for i in range(3)
+                ],
                 1,
             )
             shift = sums / np.maximum(count, 1)[:, None] - base
@@ -195,7 +206,13 @@ def build_centerline(
             radius = np.full(n_slices, np.nan)
         else:
             fit = fit_harmonics(
-                idx, n_slices, np.radians(wc.clock_deg), wc.rho_m, order=2, min_points=min_points
+                idx,
+                n_slices,
+                np.radians(wc.clock_deg),
+                wc.rho_m,
+                order=2,
+                min_points=min_points,
+                mask=use,
             )
             offset, radius = fit.coeffs[:, 1:3], fit.coeffs[:, 0]
         good = (count >= max(min_points, 0.5 * np.median(count[count > 0]))) & np.isfinite(

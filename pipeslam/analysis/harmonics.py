@@ -9,7 +9,9 @@ axis is modelled as a short Fourier series of the clock angle θ::
 provisional axis along (up, right), and ``(a₂, b₂)`` the ovality.  All slices
 are solved at once from per-slice normal equations accumulated with
 ``np.bincount`` (no loop over points), re-weighted with Tukey's biweight
-(c = 4.685 × the slice's 1.4826·MAD scale).
+(c = 4.685 × the slice's 1.4826·MAD scale, capped at twice the median scale
+of all slices so that a slice largely covered by a defect cannot widen its
+own acceptance band).
 """
 
 from __future__ import annotations
@@ -160,7 +162,9 @@ def fit_harmonics(
             if np.any(ok):
                 cov[ok] = np.linalg.inv(N[ok]) * s0[ok, None, None]
             break
-        u = resid / (_TUKEY_C * np.maximum(scale[idx], 1e-6))
+        typical = np.nanmedian(scale) if np.any(np.isfinite(scale)) else np.inf
+        capped = np.minimum(scale, 2.0 * typical)  # a slice full of defect is not noisier
+        u = resid / (_TUKEY_C * np.maximum(capped[idx], 1e-6))
         w = np.where(np.abs(u) < 1.0, (1.0 - u**2) ** 2, 0.0)
         w = np.where(valid & np.isfinite(w), w, 0.0)
     return HarmonicFit(coeffs=coeffs, cov=cov, scale=scale, count=count, weights=w)

@@ -4,13 +4,17 @@ The recipe:
 
 1. trace the centreline from the map (:mod:`~pipeslam.analysis.centerline`);
 2. give each map point its chainage, clock angle and radius ρ;
+   (steps 1–3 run twice when step 3 flags anything: the axis is re-traced
+   without the anomalous points, which a long deposit would otherwise lift)
 3. fit the clean section per profile slice, compute each point's deviation,
    unroll the wall and find anomalies; mask the anomalous cells and refit,
    ``reference_iterations`` times (the reference is the running median of the
    sections over ``reference_slices``; after the first, unmasked pass each
    slice keeps its own centre) (:mod:`~pipeslam.analysis.deviation`,
    :mod:`~pipeslam.analysis.anomalies`);
-4. bends from the centreline (:mod:`~pipeslam.analysis.bends`); an open
+4. joint gaps on fine rings (:mod:`~pipeslam.analysis.joints`; none inside
+   a junction's opening, whose branch also steps outward all round), bends
+   from the centreline (:mod:`~pipeslam.analysis.bends`); an open
    end where the far limit of view stops advancing with the robot (needs
    ``point_pose_index``; :func:`~pipeslam.analysis.anomalies.open_end`);
 5. the profile, segments, mission diameter and RMSE
@@ -25,7 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from pipeslam.analysis.anomalies import Anomaly, detect_wall_anomalies, open_end
+from pipeslam.analysis.anomalies import Anomaly, detect_wall_anomalies, open_end, surveyed_span
 from pipeslam.analysis.bends import detect_bends
 from pipeslam.analysis.centerline import (
     Centerline,
@@ -40,9 +44,10 @@ from pipeslam.analysis.deviation import (
     reference_radius,
     wall_grid,
 )
+from pipeslam.analysis.joints import detect_joints
 from pipeslam.analysis.profile import Profile, compute_profile
 from pipeslam.analysis.segments import Segment, build_segments, mission_diameter
-from pipeslam.config import PipeslamConfig
+from pipeslam.config import AnalysisConfig, PipeslamConfig
 from pipeslam.errors import InputError
 from pipeslam.products import RunProducts
 
@@ -87,31 +92,21 @@ def _cell_of(
     return i, j
 
 
-def analyze(products: RunProducts, config: PipeslamConfig) -> PipeAnalysis:
-    """Profile, deviations, anomalies and segments of one run (see module docstring).
+@dataclass(slots=True)
+class _Passes:
+    sections: SliceSections
+    deviation: FloatArray
+    grid: WallGrid
+    wall: list[Anomaly]
+    flagged: NDArray[np.bool_]
+    mask: NDArray[np.bool_]
+    sigma: float
+    point_sigma: float
 
-    Raises :class:`InputError` if the products hold no usable map and
-    :class:`~pipeslam.errors.EstimationError` if the pipe axis cannot be traced.
-    """
-    cfg = config.analysis
-    pts = np.asarray(products.points_map, dtype=float)
-    if pts.ndim != 2 or pts.shape[1] != 3:
-        raise InputError(f"points_map must have shape (N, 3), got {pts.shape}")
-    if not np.all(np.isfinite(pts)):
-        raise InputError(
-            f"points_map holds {int((~np.isfinite(pts)).any(axis=1).sum())} non-finite points"
-        )
-    cl = build_centerline(
-        products.trajectory.positions,
-        pts,
-        station_step_m=cfg.station_step_m,
-        slice_m=cfg.centerline_slice_m,
-        smooth_slices=cfg.centerline_smooth_slices | 1,
-        iterations=cfg.centerline_iterations,
-        min_points=cfg.min_points_per_slice,
-    )
-    wc = project_points(cl, pts)
-    mask = np.ones(len(pts), dtype=bool)
+
+def _wall_passes(wc: WallCoordinates, mask: NDArray[np.bool_], cfg: AnalysisConfig) -> _Passes:
+    """Clean-wall fit, deviations, grid and anomalies, refitted with the anomalies masked."""
+    premasked = not mask.all()
     for it in range(cfg.reference_iterations + 1):
         sections = fit_sections(
             wc.chainage_m,
@@ -122,7 +117,7 @@ def analyze(products: RunProducts, config: PipeslamConfig) -> PipeAnalysis:
             mask=mask,
             min_points=cfg.min_points_per_slice,
             reference_slices=cfg.reference_slices,
-            local_centre=it > 0,
+            local_centre=it > 0 or premasked,
         )
         deviation = reference_radius(sections, wc.chainage_m, wc.clock_deg) - wc.rho_m
         grid = wall_grid(
@@ -139,7 +134,52 @@ def analyze(products: RunProducts, config: PipeslamConfig) -> PipeAnalysis:
         wall, flagged, sigma = detect_wall_anomalies(grid, cfg, point_sigma)
         i, j = _cell_of(grid, wc.chainage_m, wc.clock_deg)
         mask = ~flagged[i, j]
+    return _Passes(sections, deviation, grid, wall, flagged, mask, sigma, point_sigma)
+
+
+def analyze(products: RunProducts, config: PipeslamConfig) -> PipeAnalysis:
+    """Profile, deviations, anomalies and segments of one run (see module docstring).
+
+    Raises :class:`InputError` if the products hold no usable map and
+    :class:`~pipeslam.errors.EstimationError` if the pipe axis cannot be traced.
+    """
+    cfg = config.analysis
+    pts = np.asarray(products.points_map, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise InputError(f"points_map must have shape (N, 3), got {pts.shape}")
+    if not np.all(np.isfinite(pts)):
+        raise InputError(
+            f"points_map holds {int((~np.isfinite(pts)).any(axis=1).sum())} non-finite points"
+        )
+    trace = {
+        "station_step_m": cfg.station_step_m,
+        "slice_m": cfg.centerline_slice_m,
+        "smooth_slices": cfg.centerline_smooth_slices | 1,
+        "iterations": cfg.centerline_iterations,
+        "min_points": cfg.min_points_per_slice,
+    }
+    positions = products.trajectory.positions
+    cl = build_centerline(positions, pts, **trace)
+    wc = project_points(cl, pts)
+    passes = _wall_passes(wc, np.ones(len(pts), dtype=bool), cfg)
+    if not passes.mask.all():  # re-trace the axis without the defects (a long deposit moves it)
+        cl = build_centerline(positions, pts, mask=passes.mask, init=cl, **trace)
+        wc = project_points(cl, pts)
+        passes = _wall_passes(wc, passes.mask, cfg)
+    sections, deviation, grid, wall, flagged = (
+        passes.sections,
+        passes.deviation,
+        passes.grid,
+        passes.wall,
+        passes.flagged,
+    )
+    mask, sigma = passes.mask, passes.sigma
     bends = detect_bends(cl, cfg)
+    joints = detect_joints(
+        wc.chainage_m, wc.clock_deg, deviation, passes.point_sigma, surveyed_span(grid), cfg
+    )
+    openings = [(a.start_m, a.end_m) for a in wall if a.kind == "junction"]
+    wall += [jt for jt in joints if not any(lo <= jt.chainage_m <= hi for lo, hi in openings)]
     if products.point_pose_index is not None and not any(a.kind == "end" for a in wall):
         s_pose = project_points(cl, products.trajectory.positions).chainage_m
         end = open_end(grid, wc.chainage_m, products.point_pose_index, s_pose, cfg.end_min_travel_m)
@@ -147,7 +187,7 @@ def analyze(products: RunProducts, config: PipeslamConfig) -> PipeAnalysis:
     profile = compute_profile(sections, grid, flagged)
     anomalies = sorted(wall + bends, key=lambda a: a.chainage_m)
     segments, rmse, notes = build_segments(
-        products.pieces, anomalies, profile, cl, pts, wc.chainage_m, mask
+        products.pieces, anomalies, profile, cl, pts, wc.chainage_m, mask, cfg.segment_max_length_m
     )
     diameter, diameter_sigma = mission_diameter(segments)
     return PipeAnalysis(

@@ -2,7 +2,9 @@
 
 Where the estimator delivered pieces, each piece is a segment with its own
 radius ± σ and axis.  Otherwise the chainage span is cut at the bends and
-junctions found, and every straight run is fitted with a robust cylinder
+junctions found, straight runs are cut at the joint gaps (pipe pieces) and
+into parts of at most ``segment_max_length_m`` (a long run's axis is not one
+straight line), and every straight part is fitted with a robust cylinder
 (:func:`pipeslam.cylinder.fit_cylinder`, started from the centreline) on its
 non-anomalous points; bends and junctions get the median of their profile
 diameters (σ = 1.2533 · 1.4826 · MAD / √n).
@@ -15,6 +17,7 @@ segments against their cylinders, as in the LiDAR reconstruction paper.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -93,6 +96,23 @@ def _cuts(features: list[Anomaly], lo: float, hi: float) -> list[tuple[float, fl
     return [c for c in out if c[1] > c[0]]
 
 
+def _split(
+    spans: list[tuple[float, float, str]], joints: list[float], max_length_m: float
+) -> list[tuple[float, float, str]]:
+    """Straight spans cut at the joints (pipe pieces) and into equal parts of at most ``max_length_m``."""
+    out: list[tuple[float, float, str]] = []
+    for a, b, kind in spans:
+        if kind != "straight":
+            out.append((a, b, kind))
+            continue
+        edges = [a, *sorted(j for j in joints if a < j < b), b]
+        for lo, hi in itertools.pairwise(edges):
+            parts = max(int(np.ceil((hi - lo) / max_length_m)), 1)
+            cuts = np.linspace(lo, hi, parts + 1)
+            out += [(float(u), float(v), "straight") for u, v in itertools.pairwise(cuts)]
+    return out
+
+
 def build_segments(
     pieces: list[PieceEstimate],
     features: list[Anomaly],
@@ -101,6 +121,7 @@ def build_segments(
     points_map: FloatArray,
     chainage_m: FloatArray,
     clean: NDArray[np.bool_],
+    max_length_m: float,
     seed: int = 0,
 ) -> tuple[list[Segment], float, list[str]]:
     """Segments, the RMSE of the clean points of straight segments (m) and notes (see module docstring)."""
@@ -125,7 +146,9 @@ def build_segments(
     else:
         lo, hi = float(np.min(chainage_m)), float(np.max(chainage_m))
         rng = np.random.default_rng(seed)
-        for a, b, kind in _cuts([f for f in features if f.kind in ("bend", "junction")], lo, hi):
+        spans = _cuts([f for f in features if f.kind in ("bend", "junction")], lo, hi)
+        joints = [f.chainage_m for f in features if f.kind == "joint_gap"]
+        for a, b, kind in _split(spans, joints, max_length_m):
             d, s, ov = _profile_stats(profile, a, b)
             seg = Segment(a, b, kind, d, s, ov, "profile")
             sel = np.flatnonzero(clean & (chainage_m >= a) & (chainage_m < b))

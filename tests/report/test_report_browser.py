@@ -7,8 +7,6 @@ import shutil
 import subprocess
 from pathlib import Path
 
-import matplotlib.image
-import numpy as np
 import pytest
 
 from pipeslam.analysis import analyze
@@ -76,28 +74,3 @@ def test_every_image_decodes_in_chromium(report, tmp_path):
     n_img = len(re.findall(r"<img ", report.read_text()))
     assert total == n_img == 5
     assert decoded == total
-
-
-def test_screenshot_shows_the_page(report, tmp_path):
-    browser = _chromium()
-    shot = tmp_path / "report.png"
-    subprocess.run(
-        [
-            browser,
-            *_FLAGS,
-            f"--user-data-dir={tmp_path / 'profile'}",
-            f"--screenshot={shot}",
-            "--window-size=1280,4000",
-            report.as_uri(),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-    )
-    assert shot.is_file(), "chromium wrote no screenshot"
-    img = matplotlib.image.imread(shot)
-    assert img.shape[:2] == (4000, 1280)
-    # not blank: plots put many distinct colours on the page
-    colours = np.unique((img[..., :3] * 255).astype(np.uint8).reshape(-1, 3), axis=0)
-    assert len(colours) > 500

@@ -1,0 +1,221 @@
+"""How per-keyframe update time and peak memory grow with mission length.
+
+Run: ``.venv/bin/python benchmarks/scaling.py [--scenario long] [--lengths 10 100 1000]
+[--modes online batch] [--work DIR] [--json FILE] [--figure docs/figures/scaling.png]``.
+
+For each length L the scenario is simulated with ``pipeslam simulate SCENARIO
+--set length_m=L`` (a child process; reused when ``--work`` already holds
+it) and then run once per mode, each run in its own child process doing
+what ``pipeslam run --mode MODE`` does (:func:`pipeslam.pipeline.run_mission`).
+From each run: the keyframes' update times (``RunProducts.keyframe_update_s``:
+front end plus graph update per keyframe; in batch mode the final
+whole-mission solve is not in them but in the estimate's runtime), their
+median and 99th percentile, the estimate's runtime, the whole run's wall
+time and the child's peak resident memory (``ru_maxrss`` from ``wait4``).
+A run that fails is recorded with its error line, not hidden.
+
+Wall times on a shared machine are inflated by other processes; the load
+average is recorded before and after each run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from pipeslam.errors import PipeslamError
+from pipeslam.io.atomic import atomic_path, write_json
+
+PIPESLAM = Path(sys.executable).with_name("pipeslam")
+
+
+def _child(cmd: list[str]) -> dict[str, Any]:
+    """Run ``cmd``; return its exit code, wall time, peak RSS (MiB) and last stderr line."""
+    load = os.getloadavg()[0]
+    start = time.perf_counter()
+    with tempfile.TemporaryFile() as err:
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err)
+        _, status, usage = os.wait4(
+            proc.pid, 0
+        )  # reaps the child: its own rusage, not RUSAGE_CHILDREN's max
+        proc.returncode = returncode = os.waitstatus_to_exitcode(status)
+        err.seek(0)
+        lines = [ln for ln in err.read().decode(errors="replace").splitlines() if ln.strip()]
+    return {
+        "returncode": returncode,
+        "wall_s": time.perf_counter() - start,
+        "peak_rss_mib": usage.ru_maxrss / 1024.0,  # Linux: kilobytes
+        "loadavg_before": load,
+        "loadavg_after": os.getloadavg()[0],
+        "stderr_tail": lines[-1] if lines else "",
+    }
+
+
+def simulate(scenario: str, length_m: float, seed: int, folder: Path) -> dict[str, Any]:
+    """Write the mission of ``length_m`` into ``folder`` unless it is already there."""
+    if (folder / "truth.json").is_file():
+        return {"reused": True}
+    cmd = [str(PIPESLAM), "simulate", scenario, "--set", f"length_m={length_m:g}"]
+    return _child([*cmd, "--out", str(folder), "--seed", str(seed)])
+
+
+def worker(mission: Path, mode: str, out_dir: Path, result: Path) -> None:
+    """In a child process: one ``pipeslam run``, its keyframe timings written to ``result``."""
+    import resource
+
+    from pipeslam.pipeline import resolve_config, run_mission
+
+    start = time.perf_counter()
+    try:
+        products = run_mission(mission, resolve_config(mission), out_dir, mode=mode)  # type: ignore[arg-type]
+    except PipeslamError as err:
+        write_json(result, {"error": str(err)})
+        raise SystemExit(2) from err
+    updates = np.asarray(
+        products.keyframe_update_s if products.keyframe_update_s is not None else [], dtype=float
+    )
+    write_json(
+        result,
+        {
+            "keyframes": len(updates),
+            "poses": len(products.trajectory),
+            "distance_m": float(products.trajectory.distance_m),
+            "update_median_ms": float(np.median(updates) * 1e3) if len(updates) else None,
+            "update_p99_ms": float(np.percentile(updates, 99) * 1e3) if len(updates) else None,
+            "update_max_ms": float(updates.max() * 1e3) if len(updates) else None,
+            "update_sum_s": float(updates.sum()),
+            "estimate_s": float(products.runtime_s),
+            "run_s": time.perf_counter() - start,
+            "self_peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        },
+    )
+
+
+def run_one(mission: Path, mode: str, out_dir: Path) -> dict[str, Any]:
+    """One run in a child process; its worker result merged with the child's usage."""
+    result = out_dir.with_suffix(".json")
+    result.unlink(missing_ok=True)
+    cmd = [sys.executable, __file__, "--worker", str(mission), mode, str(out_dir), str(result)]
+    usage = _child(cmd)
+    body = {} if not result.is_file() else json.loads(result.read_text())
+    if usage["returncode"] != 0 and "error" not in body:
+        body["error"] = usage["stderr_tail"] or f"exit code {usage['returncode']}"
+    return {**usage, **body}
+
+
+def plot(rows: list[dict[str, Any]], path: Path) -> None:
+    """Update time (median, p99) and peak memory against mission length, one line per mode."""
+    fig = Figure(figsize=(10, 4))
+    ax_t, ax_m = fig.subplots(1, 2)
+    for mode, colour in (("online", "tab:blue"), ("batch", "tab:orange")):
+        ok = sorted(
+            (r for r in rows if r["mode"] == mode and "error" not in r), key=lambda r: r["length_m"]
+        )
+        if not ok:
+            continue
+        L = [r["length_m"] for r in ok]
+        ax_t.plot(
+            L, [r["update_median_ms"] for r in ok], "o-", color=colour, label=f"{mode} median"
+        )
+        ax_t.plot(L, [r["update_p99_ms"] for r in ok], "s--", color=colour, label=f"{mode} p99")
+        ax_m.plot(L, [r["peak_rss_mib"] for r in ok], "o-", color=colour, label=mode)
+    for ax in (ax_t, ax_m):
+        ax.set_xscale("log")
+        ax.set_xlabel("mission length [m]")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    ax_t.set_ylabel("per-keyframe update [ms]")
+    ax_t.set_yscale("log")
+    ax_m.set_ylabel("peak resident memory [MiB]")
+    fig.suptitle("pipeslam run on the ring scenario by length (shared 2-core machine)")
+    fig.tight_layout()
+    with atomic_path(path, suffix=".png") as tmp:
+        fig.savefig(tmp, format="png", dpi=100)
+
+
+def markdown(rows: list[dict[str, Any]]) -> str:
+    """The table of docs/benchmarks.md's Scaling section."""
+    lines = [
+        "| length | mode | keyframes | update median | update p99 | estimate | whole run | peak RSS | load avg |",
+        "|---:|---|---:|---:|---:|---:|---:|---:|---|",
+    ]
+    for r in rows:
+        load = f"{r['loadavg_before']:.1f} → {r['loadavg_after']:.1f}"
+        if "error" in r:
+            lines.append(
+                f"| {r['length_m']:g} m | {r['mode']} | failed: {r['error']} | | | | "
+                f"{r['wall_s']:.0f} s | {r['peak_rss_mib']:.0f} MiB | {load} |"
+            )
+            continue
+        lines.append(
+            f"| {r['length_m']:g} m | {r['mode']} | {r['keyframes']} | {r['update_median_ms']:.1f} ms | "
+            f"{r['update_p99_ms']:.1f} ms | {r['estimate_s']:.0f} s | {r['wall_s']:.0f} s | "
+            f"{r['peak_rss_mib']:.0f} MiB | {load} |"
+        )
+    return "\n".join(lines)
+
+
+def main() -> None:
+    if len(sys.argv) == 6 and sys.argv[1] == "--worker":
+        worker(Path(sys.argv[2]), sys.argv[3], Path(sys.argv[4]), Path(sys.argv[5]))
+        return
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="long")
+    parser.add_argument("--lengths", type=float, nargs="+", default=[10.0, 100.0])
+    parser.add_argument(
+        "--modes", nargs="+", default=["online", "batch"], choices=["online", "batch"]
+    )
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument(
+        "--work", type=Path, default=None, help="keep missions and runs here (reused)"
+    )
+    parser.add_argument("--json", type=Path, default=None, help="write all rows as JSON here")
+    parser.add_argument("--figure", type=Path, default=None, help="write the plot here (PNG)")
+    args = parser.parse_args()
+    work = args.work or Path(tempfile.mkdtemp(prefix="pipeslam_scaling_"))
+    rows: list[dict[str, Any]] = []
+    sims: dict[str, Any] = {}
+    for length in args.lengths:
+        mission = work / f"{args.scenario}-{length:g}m"
+        sims[f"{length:g}"] = sim = simulate(args.scenario, length, args.seed, mission)
+        if sim.get("returncode", 0) != 0:
+            sys.stderr.write(f"simulate {length:g} m failed: {sim['stderr_tail']}\n")
+            continue
+        for mode in args.modes:
+            row = {
+                "length_m": length,
+                "mode": mode,
+                **run_one(mission, mode, work / f"run-{length:g}m-{mode}"),
+            }
+            rows.append(row)
+            sys.stderr.write(
+                f"{length:g} m {mode}: {row.get('error') or 'ok'} in {row['wall_s']:.0f} s\n"
+            )
+            if args.json is not None:  # after every run: a long study keeps what it measured
+                write_json(args.json, {"machine": _machine(), "simulate": sims, "runs": rows})
+            if args.figure is not None:
+                plot(rows, args.figure)
+    print(markdown(rows))
+
+
+def _machine() -> dict[str, Any]:
+    return {
+        "nproc": os.cpu_count(),
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+    }
+
+
+if __name__ == "__main__":
+    main()

@@ -4,14 +4,15 @@
 ``gtsam.Pose3`` ``T_map_axis`` of pipe piece j (x along the pipe axis in the
 direction of travel, origin on the axis, roll about x a gauge); ``R(j)`` the
 radius of piece j in metres as a size-1 vector value (``np.array([r])``);
-``S(0)`` the wheel encoder's scale correction (dimensionless, size-1 vector).
+``S(0)`` the wheel encoder's scale correction (dimensionless, size-1 vector);
+``C(0)`` the wheel odometry's calibration ``[scale, yaw, pitch]`` (size-3 vector).
 """
 
 from __future__ import annotations
 
 import gtsam
 
-__all__ = ["A", "R", "S", "X"]
+__all__ = ["A", "C", "R", "S", "X"]
 
 
 def X(k: int) -> int:
@@ -32,3 +33,8 @@ def R(j: int) -> int:
 def S(j: int = 0) -> int:
     """Key of the wheel encoder's scale correction ``s`` (size-1 vector; 1 = as calibrated)."""
     return int(gtsam.symbol("s", j))
+
+
+def C(j: int = 0) -> int:
+    """Key of the wheel odometry's calibration ``[s, ψ, θ]``: scale, travel yaw and pitch in base."""
+    return int(gtsam.symbol("c", j))

@@ -18,9 +18,11 @@ from typing import Literal
 import numpy as np
 
 from pipeslam.analysis import analyze
+from pipeslam.baselines import level_first_pose, run_kiss_icp, run_two_step
 from pipeslam.config import PipeslamConfig, config_to_yaml, load_config
 from pipeslam.errors import EstimationError, InputError
 from pipeslam.estimation.deadreckoning import DeadReckoning
+from pipeslam.estimation.odometry_map import dead_reckoned_map
 from pipeslam.estimation.slam import PipeSlam
 from pipeslam.io import find_mission_config, open_mission, resolve_mission_path
 from pipeslam.io.atomic import write_text
@@ -28,7 +30,7 @@ from pipeslam.outputs import write_trajectory_outputs
 from pipeslam.products import RunProducts
 from pipeslam.progress import track
 from pipeslam.report import write_run_outputs
-from pipeslam.types import EncoderSample, ImuSample, Message, Role
+from pipeslam.types import EncoderSample, ImuSample, LidarScan, Message, RingFrame, Role
 
 __all__ = ["METHODS", "estimate", "resolve_config", "run_mission"]
 
@@ -51,31 +53,56 @@ def _sensor_of(mission_path: Path, config: PipeslamConfig) -> str:
     return "lidar" if Role.LIDAR in roles else "ring" if Role.RING in roles else "none"
 
 
-def _messages_with_progress(mission_path: Path, config: PipeslamConfig, roles: set[Role]) -> Iterator[Message]:
+def _messages_with_progress(
+    mission_path: Path, config: PipeslamConfig, roles: set[Role], what: str = "reading mission"
+) -> Iterator[Message]:
     with open_mission(mission_path, config) as mission:
         total = sum(s.count for s in mission.streams if s.role in roles)
         if total == 0:
             found = ", ".join(f"{s.topic} ({s.msgtype})" for s in mission.streams) or "no streams"
             raise InputError(f"{mission_path}: no usable stream for this method (found {found})")
-        yield from track(mission.messages(roles), "reading mission", total=total)
+        yield from track(mission.messages(roles), what, total=total)
 
 
-def _estimate_odometry(messages: Iterable[Message], config: PipeslamConfig) -> RunProducts:
-    """The thesis's dead reckoning: encoder distance along the IMU's orientation."""
+def _dead_reckoning(mission_path: Path, config: PipeslamConfig) -> DeadReckoning:
+    """One pass over the IMU and encoder streams."""
     dead_reckoning = DeadReckoning(config.imu.extrinsic.T_base_sensor)
-    n_imu = 0
-    for msg in messages:
-        record = msg.record
-        if isinstance(record, ImuSample):
-            dead_reckoning.add_imu(record)
-            n_imu += 1
-        elif isinstance(record, EncoderSample):
-            dead_reckoning.add_encoder(record)
-    notes = [] if n_imu else ["no IMU stream: the path is a straight line along the first heading"]
-    return RunProducts(
-        method="odometry", mode="batch", sensor="none",
-        trajectory=dead_reckoning.trajectory(), points_map=np.zeros((0, 3)), notes=notes,
-    )
+    for msg in _messages_with_progress(mission_path, config, {Role.IMU, Role.ENCODER}, "dead reckoning"):
+        if isinstance(msg.record, ImuSample):
+            dead_reckoning.add_imu(msg.record)
+        elif isinstance(msg.record, EncoderSample):
+            dead_reckoning.add_encoder(msg.record)
+    dead_reckoning.finish_imu()
+    return dead_reckoning
+
+
+def _sensor_records(mission_path: Path, config: PipeslamConfig, sensor: str) -> Iterator[LidarScan | RingFrame]:
+    role = Role.LIDAR if sensor == "lidar" else Role.RING
+    for msg in _messages_with_progress(mission_path, config, {role}, f"{sensor} frames"):
+        yield msg.record  # type: ignore[misc]
+
+
+def _estimate_baseline(method: str, mission_path: Path, config: PipeslamConfig, sensor: str) -> RunProducts:
+    """``odometry`` (dead reckoning, with its map), ``kiss-icp`` or ``two-step``."""
+    dead_reckoning = _dead_reckoning(mission_path, config)
+    if method == "odometry":
+        trajectory = dead_reckoning.trajectory()
+        points, index = np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
+        if sensor != "none":
+            records = _sensor_records(mission_path, config, sensor)
+            points, index = dead_reckoned_map(records, dead_reckoning, config, trajectory.t_ns)
+        notes = [] if dead_reckoning.has_imu else ["no IMU stream: the path is a straight line along the first heading"]
+        return RunProducts(
+            method="odometry", mode="batch", sensor=sensor,  # type: ignore[arg-type]
+            trajectory=trajectory, points_map=points, point_pose_index=index, notes=notes,
+        )
+    if sensor != "lidar":
+        raise EstimationError(f"--method {method} needs a LiDAR stream; {mission_path} has none")
+    scans = _sensor_records(mission_path, config, "lidar")
+    if method == "kiss-icp":
+        first = dead_reckoning.poses_at(np.array([dead_reckoning.trajectory().t_ns[0]]))[0]
+        return run_kiss_icp(scans, config, T_map_base0=level_first_pose(first))
+    return run_two_step(scans, dead_reckoning.poses_at, config)
 
 
 def _estimate_graph(
@@ -132,19 +159,19 @@ def estimate(
     mission_path = resolve_mission_path(Path(mission))
     start = time.perf_counter()
     sensor = _sensor_of(mission_path, config)
-    motion = {Role.IMU, Role.ENCODER}
     if method == "pipeslam" and sensor != "none":
-        roles = motion | {Role.LIDAR if sensor == "lidar" else Role.RING}
+        roles = {Role.IMU, Role.ENCODER, Role.LIDAR if sensor == "lidar" else Role.RING}
         products = _estimate_graph(
             _messages_with_progress(mission_path, config, roles), config, mode, sensor, realtime
         )
-    elif method in ("odometry", "pipeslam"):
-        products = _estimate_odometry(_messages_with_progress(mission_path, config, motion), config)
-        if method == "pipeslam":
-            products.method = "pipeslam"
-            products.notes.append("no LiDAR or ring stream: the estimate is encoder + IMU dead reckoning")
+    elif method == "pipeslam":
+        products = _estimate_baseline("odometry", mission_path, config, sensor)
+        products.method = "pipeslam"
+        products.notes.append("no LiDAR or ring stream: the estimate is encoder + IMU dead reckoning")
+    elif method in METHODS:
+        products = _estimate_baseline(method, mission_path, config, sensor)
     else:
-        raise EstimationError(f"--method {method}: not available in this version")
+        raise EstimationError(f"--method {method}: expected one of {', '.join(METHODS)}")
     products.mode = mode
     products.runtime_s = time.perf_counter() - start
     return products

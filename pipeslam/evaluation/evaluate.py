@@ -82,7 +82,7 @@ def evaluate_run(
         notes.append(f"rpe: {trajectory['rpe']['note']}")
     consistency = None
     if est_with_cov is None:
-        notes.append(f"consistency: {run_dir / 'covariance.npz'} not found, NEES not computed")
+        notes.append(f"consistency: {run_dir / 'covariance.npz'} not found or all NaN, NEES not computed")
     else:
         try:
             consistency = nees(est_with_cov, truth_poses, max_dt_s=max_dt_s)

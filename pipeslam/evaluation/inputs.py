@@ -76,8 +76,10 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool)
 
 
-def read_covariances(path: Path, trajectory: Trajectory) -> Trajectory:
+def read_covariances(path: Path, trajectory: Trajectory) -> Trajectory | None:
     """The poses of ``trajectory`` that have a covariance in ``path``, with those covariances.
+
+    None when every entry is NaN: the method (a baseline) reports no covariance.
 
     Each ``t`` of the file is paired with the trajectory stamp nearest to it
     (within 1 ms); stamps of the file without a pose are an error.
@@ -95,6 +97,8 @@ def read_covariances(path: Path, trajectory: Trajectory) -> Trajectory:
         )
     if t.shape[0] == 0 or len(trajectory) == 0:
         raise InputError(f"{path}: no covariances or no poses to attach them to")
+    if not np.isfinite(cov).any():  # the writer's mark for a method without covariances
+        return None
     t_ns = np.round(t * 1e9).astype(np.int64)
     stamps = trajectory.t_ns
     hi = np.clip(np.searchsorted(stamps, t_ns), 0, len(stamps) - 1)
@@ -114,7 +118,7 @@ def read_covariances(path: Path, trajectory: Trajectory) -> Trajectory:
 
 
 def read_run(run_dir: Path) -> tuple[Trajectory, Trajectory | None, dict[str, Any]]:
-    """Estimated poses, the poses with covariances (None without covariance.npz), report.json."""
+    """Estimated poses, the poses with covariances (None without them), report.json."""
     run_dir = Path(run_dir)
     est = read_tum(_require(run_dir / "trajectory.tum"))
     report = read_json(

@@ -26,8 +26,11 @@ def _perturbed(values: gtsam.Values, key: int, k: int, h: float) -> gtsam.Values
     return out
 
 
-def key_dim(key: int) -> int:
-    return 6 if chr(gtsam.Symbol(key).chr()) in POSE_CHARS else 1
+def key_dim(key: int, values: gtsam.Values) -> int:
+    """Tangent dimension of ``key``: 6 for poses, the vector's length otherwise."""
+    if chr(gtsam.Symbol(key).chr()) in POSE_CHARS:
+        return 6
+    return int(np.asarray(values.atVector(key)).size)
 
 
 def jacobians(factor, values: gtsam.Values, h: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
@@ -39,7 +42,7 @@ def jacobians(factor, values: gtsam.Values, h: float = 1e-6) -> tuple[np.ndarray
     analytic, _ = factor.linearize(values).jacobian()
     cols = []
     for key in factor.keys():
-        for k in range(key_dim(key)):
+        for k in range(key_dim(key, values)):
             plus = factor.whitenedError(_perturbed(values, key, k, h))
             minus = factor.whitenedError(_perturbed(values, key, k, -h))
             cols.append((plus - minus) / (2 * h))

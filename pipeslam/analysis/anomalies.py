@@ -48,14 +48,7 @@ from scipy.sparse.csgraph import connected_components
 from pipeslam.analysis.deviation import WallGrid
 from pipeslam.config import AnalysisConfig
 
-__all__ = [
-    "Anomaly",
-    "detect_wall_anomalies",
-    "label_wrapped",
-    "open_end",
-    "robust_sigma",
-    "surveyed_span",
-]
+__all__ = ["Anomaly", "detect_wall_anomalies", "label_wrapped", "robust_sigma"]
 
 FloatArray = NDArray[np.floating[Any]]
 BoolArray = NDArray[np.bool_]
@@ -193,53 +186,6 @@ def _fill(sharp: FloatArray) -> float:
     return float(np.mean(sharp[sharp >= 0.25 * top]) / top) if top > 0 else 0.0
 
 
-def _surveyed_rows(grid: WallGrid) -> tuple[int, int]:
-    """First and last grid row of the longest run of rows at least half occupied (0, 0 if none)."""
-    runs, n = label(np.mean(grid.count > 0, axis=1) >= 0.5)
-    if n == 0:
-        return 0, 0
-    longest = int(np.argmax(np.bincount(runs.ravel())[1:])) + 1
-    rows = np.flatnonzero(runs == longest)
-    return int(rows[0]), int(rows[-1])
-
-
-def surveyed_span(grid: WallGrid) -> tuple[float, float]:
-    """Chainage (m) where the surveyed wall begins and ends (the longest run of rows at least half occupied)."""
-    first, last = _surveyed_rows(grid)
-    return grid.s0_m + first * grid.step_m, grid.s0_m + (last + 1) * grid.step_m
-
-
-def open_end(
-    grid: WallGrid,
-    chainage_m: FloatArray,
-    pose_index: NDArray[np.int64],
-    pose_chainage_m: FloatArray,
-    min_travel_m: float,
-) -> Anomaly | None:
-    """An open pipe end: the far limit of view stays put while the robot drives on.
-
-    For each pose k, ``far_k`` is the largest chainage of the points seen
-    from it (``pose_index``).  Where the pipe continues, the far limit
-    advances with the robot (slope ≈ 1 against the pose's chainage); where it
-    ends, it stays at the end.  Over the second half of the poses (by
-    chainage, spanning at least ``min_travel_m``) a fitted slope below 0.3 and
-    a largest far limit within 0.1 m of the surveyed end mean an end there.
-    """
-    far = np.full(len(pose_chainage_m), -np.inf)
-    np.maximum.at(far, pose_index, chainage_m)
-    late = np.isfinite(far) & (pose_chainage_m >= np.median(pose_chainage_m))
-    s_late = pose_chainage_m[late]
-    if np.count_nonzero(late) < 3 or np.ptp(s_late) < min_travel_m:
-        return None
-    slope = np.polyfit(s_late, far[late], 1)[0]
-    _, end = surveyed_span(grid)
-    if slope >= 0.3 or not end - 0.1 <= np.max(far[late]) <= end + 0.1:
-        return None
-    return Anomaly(
-        "end", end, 0.0, 0.0, 0.0, 360.0, end, end, {"open": 1.0, "far_limit_slope": float(slope)}
-    )
-
-
 def detect_wall_anomalies(
     grid: WallGrid, cfg: AnalysisConfig, point_sigma_m: float
 ) -> tuple[list[Anomaly], BoolArray, float]:
@@ -258,7 +204,7 @@ def detect_wall_anomalies(
     sigma = robust_sigma(g)
     seed = max(cfg.detect_depth_m, cfg.noise_factor * sigma)
     low = max(cfg.region_factor * sigma, 0.5 * cfg.detect_depth_m)
-    first, last = _surveyed_rows(grid)
+    first, last = grid.surveyed_rows()
     inside = np.zeros(g.shape[0], dtype=bool)
     inside[first : last + 1] = True
     hole = inside[:, None] & (grid.support < 0.3)

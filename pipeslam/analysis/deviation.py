@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.ndimage import gaussian_filter, median_filter
+from scipy.ndimage import gaussian_filter, label, median_filter
 
 from pipeslam.analysis.harmonics import HarmonicFit, evaluate, fit_harmonics, group_median
 
@@ -71,6 +71,20 @@ class WallGrid:
     def chainage_m(self) -> FloatArray:
         """(S,) chainage of each row's centre."""
         return self.s0_m + (np.arange(self.deviation_m.shape[0]) + 0.5) * self.step_m
+
+    def surveyed_rows(self) -> tuple[int, int]:
+        """First and last row of the longest run of rows at least half occupied (0, 0 if none)."""
+        runs, n = label(np.mean(self.count > 0, axis=1) >= 0.5)
+        if n == 0:
+            return 0, 0
+        longest = int(np.argmax(np.bincount(runs.ravel())[1:])) + 1
+        rows = np.flatnonzero(runs == longest)
+        return int(rows[0]), int(rows[-1])
+
+    def surveyed_span(self) -> tuple[float, float]:
+        """Chainage (m) where the surveyed wall begins and ends (see :meth:`surveyed_rows`)."""
+        first, last = self.surveyed_rows()
+        return self.s0_m + first * self.step_m, self.s0_m + (last + 1) * self.step_m
 
     @property
     def clock_deg(self) -> FloatArray:

@@ -16,7 +16,7 @@ The recipe:
    a junction's opening, whose branch also steps outward all round), bends
    from the centreline (:mod:`~pipeslam.analysis.bends`); an open
    end where the far limit of view stops advancing with the robot (needs
-   ``point_pose_index``; :func:`~pipeslam.analysis.anomalies.open_end`);
+   ``point_pose_index``; :func:`~pipeslam.analysis.ends.open_end`);
 5. the profile, segments, mission diameter and RMSE
    (:mod:`~pipeslam.analysis.profile`, :mod:`~pipeslam.analysis.segments`).
 """
@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from pipeslam.analysis.anomalies import Anomaly, detect_wall_anomalies, open_end, surveyed_span
+from pipeslam.analysis.anomalies import Anomaly, detect_wall_anomalies
 from pipeslam.analysis.bends import detect_bends
 from pipeslam.analysis.centerline import (
     Centerline,
@@ -44,6 +44,7 @@ from pipeslam.analysis.deviation import (
     reference_radius,
     wall_grid,
 )
+from pipeslam.analysis.ends import open_end
 from pipeslam.analysis.joints import detect_joints
 from pipeslam.analysis.profile import Profile, compute_profile
 from pipeslam.analysis.segments import Segment, build_segments, mission_diameter
@@ -151,7 +152,7 @@ def analyze(products: RunProducts, config: PipeslamConfig) -> PipeAnalysis:
         raise InputError(
             f"points_map holds {int((~np.isfinite(pts)).any(axis=1).sum())} non-finite points"
         )
-    trace = {
+    trace: dict[str, Any] = {
         "station_step_m": cfg.station_step_m,
         "slice_m": cfg.centerline_slice_m,
         "smooth_slices": cfg.centerline_smooth_slices | 1,
@@ -176,7 +177,7 @@ def analyze(products: RunProducts, config: PipeslamConfig) -> PipeAnalysis:
     mask, sigma = passes.mask, passes.sigma
     bends = detect_bends(cl, cfg)
     joints = detect_joints(
-        wc.chainage_m, wc.clock_deg, deviation, passes.point_sigma, surveyed_span(grid), cfg
+        wc.chainage_m, wc.clock_deg, deviation, passes.point_sigma, grid.surveyed_span(), cfg
     )
     openings = [(a.start_m, a.end_m) for a in wall if a.kind == "junction"]
     wall += [jt for jt in joints if not any(lo <= jt.chainage_m <= hi for lo, hi in openings)]

@@ -3,13 +3,17 @@
 Each (scenario, seed) mission is simulated once; every method then runs on
 it in a fresh child process (``spawn``), so that its wall time and peak
 resident memory are its own, and is scored with :func:`pipeslam.evaluation.evaluate_run`.
-The table ends with each method's ratios against the baselines of the same
+"estimate s" is the estimator's own time (reading and estimating: what a
+robot would run), from which the real-time factor (mission duration /
+estimate time) follows; "run + report s" adds the analysis, the map files and
+report.html.  The table ends with each method's ratios against the baselines of the same
 run (APE and diameter error: smaller is better; a ratio below 1 means the
 method beats that baseline).
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import multiprocessing as mp
@@ -50,6 +54,7 @@ class BenchRow:
     diameter_error_m: float = math.nan
     anomaly_f1: float = math.nan
     wall_s: float = math.nan
+    estimate_s: float = math.nan
     realtime_factor: float = math.nan
     peak_rss_mb: float = math.nan
     note: str = ""
@@ -67,7 +72,8 @@ def _child(mission_dir: str, run_dir: str, method: str, mode: str, conn: Any) ->
         wall = time.perf_counter() - start
         scores = evaluate_run(Path(run_dir), Path(mission_dir))
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-        conn.send({"scores": scores, "wall_s": wall, "peak_rss_mb": peak})
+        estimate_s = json.loads((Path(run_dir) / "report.json").read_text()).get("runtime_s", math.nan)
+        conn.send({"scores": scores, "wall_s": wall, "estimate_s": estimate_s, "peak_rss_mb": peak})
     except PipeslamError as err:
         conn.send({"error": str(err)})
     except Exception as err:
@@ -97,7 +103,8 @@ def _row(scenario: str, seed: int, name: str, result: dict[str, Any], duration_s
     row.diameter_error_m = abs(_get(s, "diameter", "error_m"))
     row.anomaly_f1 = _get(s, "anomalies", "f1")
     row.wall_s = result["wall_s"]
-    row.realtime_factor = duration_s / row.wall_s if row.wall_s > 0 else math.nan
+    row.estimate_s = float(result["estimate_s"] or math.nan)
+    row.realtime_factor = duration_s / row.estimate_s if row.estimate_s > 0 else math.nan
     row.peak_rss_mb = result["peak_rss_mb"]
     return row
 
@@ -110,8 +117,6 @@ def run_bench(
     overrides: list[str] = (),  # type: ignore[assignment]
 ) -> list[BenchRow]:
     """Simulate each scenario per seed, run each method on it, score it."""
-    import json
-
     from pipeslam.sim import load_scenario, write_simulation
 
     unknown = [m for m in methods if m not in BENCH_METHODS]
@@ -157,14 +162,15 @@ def format_markdown(rows: list[BenchRow], command: str) -> str:
         f"Machine: {platform.platform()}, Python {platform.python_version()}, "
         f"{mp.cpu_count()} cores; generated {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.",
         "",
-        "| scenario | seed | method | APE mm | cross-track mm | RPE mm/m | diameter err mm | anomaly F1 | wall s | real-time × | peak RSS MB | note |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| scenario | seed | method | APE mm | cross-track mm | RPE mm/m | diameter err mm | anomaly F1 | estimate s | real-time × | run + report s | peak RSS MB | note |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r.scenario} | {r.seed} | {r.method} | {_fmt(r.ape_m, 1e3)} | {_fmt(r.ape_cross_m, 1e3)} | "
             f"{_fmt(r.rpe_per_m, 1e3)} | {_fmt(r.diameter_error_m, 1e3)} | {_fmt(r.anomaly_f1)} | "
-            f"{_fmt(r.wall_s, 1, 1)} | {_fmt(r.realtime_factor, 1, 1)} | {_fmt(r.peak_rss_mb, 1, 0)} | {r.note} |"
+            f"{_fmt(r.estimate_s, 1, 1)} | {_fmt(r.realtime_factor, 1, 1)} | {_fmt(r.wall_s, 1, 1)} | "
+            f"{_fmt(r.peak_rss_mb, 1, 0)} | {r.note} |"
         )
     lines += ["", "Ratios of pipeslam against each baseline on the same mission (APE / diameter error; < 1 is better):", ""]
     lines += ["| scenario | seed | method | vs | APE ratio | diameter ratio |", "|---|---|---|---|---|---|"]

@@ -59,7 +59,7 @@ estimator:
   joint_sigma_deflection_deg: 5.0
   joint_sigma_offset_m: 0.005
   map_voxel_m: 0.005
-analysis: {profile_step_m: 0.1, station_step_m: 0.05, centerline_slice_m: 0.1, centerline_smooth_slices: 5,
+analysis: {profile_step_m: 0.1, station_step_m: 0.05, centerline_slice_m: null, centerline_smooth_slices: 5,
   centerline_iterations: 4, wall_harmonics: 2, min_points_per_slice: 30, grid_step_m: 0.02,
   grid_clock_deg: 5.0, reference_iterations: 2, reference_slices: 7, detect_depth_m: 0.003,
   noise_factor: 5.0, region_factor: 2.5, min_component_cells: 3, obstacle_fill_ratio: 0.7,

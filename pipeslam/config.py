@@ -224,7 +224,9 @@ class AnalysisConfig(_Section):
 
     profile_step_m: float = Field(0.10, gt=0.0)
     station_step_m: float = Field(0.05, gt=0.0, description="centreline station spacing")
-    centerline_slice_m: float = Field(0.10, gt=0.0, description="slice length of the axis fits")
+    centerline_slice_m: float | None = Field(
+        None, gt=0.0, description="slice length of the axis fits (default: half the pipe radius, 2 … 10 cm)"
+    )
     centerline_smooth_slices: int = Field(5, ge=3, description="Savitzky-Golay window (odd, slices)")
     centerline_iterations: int = Field(4, ge=1)
     wall_harmonics: int = Field(2, ge=1, le=6, description="Fourier order K of the clean section")

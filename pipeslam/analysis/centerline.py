@@ -8,7 +8,8 @@ runs parallel to the axis):
 
 1. give every map point its nearest station, chainage ``s = s_k + (p − c_k)·t_k``,
    radial vector ``d = (p − c_k) − ((p − c_k)·t_k) t_k``;
-2. in slices of ``slice_m`` along ``s``, move the axis to the slice's wall
+2. in slices of ``slice_m`` along ``s`` (by default half the median distance
+   of the points from the starting line, within 2 … 10 cm), move the axis to the slice's wall
    centroid (first round) or by the robust Fourier first harmonic ``(a₁, b₁)``
    of ρ(θ) (later rounds, :mod:`pipeslam.analysis.harmonics`);
 3. take the running median of these shifts over ``smooth_slices`` slices
@@ -150,7 +151,7 @@ def build_centerline(
     points_map: FloatArray,
     *,
     station_step_m: float = 0.05,
-    slice_m: float = 0.1,
+    slice_m: float | None = None,
     smooth_slices: int = 5,
     iterations: int = 4,
     min_points: int = 30,
@@ -181,6 +182,9 @@ def build_centerline(
         line = _make(_extend(line, points_map, station_step_m))
     else:
         line = _make(init.points_map)
+    if slice_m is None:  # half the pipe radius (a tight elbow needs short slices), 2 … 10 cm
+        rho = project_points(line, points_map[use][:: max(1, int(use.sum()) // 20000)]).rho_m
+        slice_m = float(np.clip(0.5 * np.median(rho), 0.02, 0.1))
     for it in range(0 if init is None else 1, iterations):
         wc = project_points(line, points_map)
         s0 = wc.chainage_m.min()

@@ -76,3 +76,49 @@ def test_sim_oval_piece_and_mission_diameter(sewer):
         )
         ovality = np.nanmedian(analysis.profile.ovality[inner])
         assert ovality == pytest.approx(piece["ovality"], abs=0.003), piece
+
+
+@pytest.fixture(scope="module")
+def pirate():
+    """The PIRATE rig's 118 mm pipe: obstacle, 90° elbow of 0.177 m radius, T-junction (base on the axis)."""
+    mission = sim.simulate_mission(scenario.load_scenario("pirate"), seed=1)
+    traj = mission.truth_trajectory
+    rng = np.random.default_rng(1)
+    pos_w = transform_points(invert(mission.T_map_W), traj.positions)
+    n = 150_000
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    hits = raycast.cast_rays(mission.pipe, pos_w[rng.integers(0, len(pos_w), n)], d, 1.0)
+    ok = np.isfinite(hits.range_m)
+    pts = transform_points(mission.T_map_W, hits.points[ok]) + rng.normal(
+        0.0, 0.002, (int(ok.sum()), 3)
+    )
+    products = RunProducts(
+        method="truth", mode="batch", sensor="ring", trajectory=traj, points_map=pts
+    )
+    return mission.truth, analyze(products, PipeslamConfig())
+
+
+def test_sim_elbow_junction_and_obstacle(pirate):
+    truth, analysis = pirate
+    by_kind = {t["kind"]: t for t in truth["anomalies"]}
+    bends = [a for a in analysis.anomalies if a.kind == "bend"]
+    assert len(bends) == 1
+    assert bends[0].chainage_m == pytest.approx(by_kind["bend"]["chainage_m"], abs=0.05)
+    assert bends[0].details["bend_angle_deg"] == pytest.approx(
+        by_kind["bend"]["angle_deg"], abs=3.0
+    )
+    assert abs(_wrap(bends[0].clock_deg - by_kind["bend"]["clock_deg"])) <= 10.0
+    junctions = [a for a in analysis.anomalies if a.kind == "junction"]
+    assert len(junctions) == 1
+    assert junctions[0].chainage_m == pytest.approx(by_kind["junction"]["chainage_m"], abs=0.05)
+    assert abs(_wrap(junctions[0].clock_deg - by_kind["junction"]["clock_deg"])) <= 20.0
+    # the 4 cm long box is found where it is and as high as it is; it is classified as a dent
+    # (too short along the axis for the flat-top test on 2 cm cells) - a known limitation
+    obstacle = by_kind["obstacle"]
+    inward = [a for a in analysis.anomalies if a.kind in ("obstacle", "dent")]
+    assert len(inward) == 1
+    assert inward[0].chainage_m == pytest.approx(obstacle["chainage_m"], abs=0.05)
+    assert abs(_wrap(inward[0].clock_deg - obstacle["clock_deg"])) <= 20.0
+    assert inward[0].depth_m == pytest.approx(obstacle["depth_m"], abs=0.002)
+    assert {a.kind for a in analysis.anomalies} <= {"bend", "junction", "obstacle", "dent"}

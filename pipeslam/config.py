@@ -39,8 +39,11 @@ __all__ = [
     "RingConfig",
     "RingFrontendConfig",
     "config_to_yaml",
+    "deep_merge",
+    "describe_validation_error",
     "load_config",
     "parse_override",
+    "read_yaml_mapping",
 ]
 
 
@@ -144,6 +147,18 @@ class LidarFrontendConfig(_Section):
     robust_kernel_m: float = Field(0.02, gt=0.0, description="Tukey kernel width of the ICP")
     max_iterations: int = Field(30, ge=1)
     normal_radius_m: float = Field(0.05, gt=0.0, description="radius for target normals")
+    information_patch_m: float = Field(
+        0.1, gt=0.0, description="ICP residuals within one cube of this edge count as one correlated patch"
+    )
+    source_voxel_m: float = Field(
+        0.03, ge=0.0, description="fitted-wall points registered: thinned to this voxel (0 = all)"
+    )
+    icp_prior_sigma_m: float = Field(
+        0.01, gt=0.0, description="ICP solve: 1-sigma pull to the predicted translation (not in the information)"
+    )
+    icp_prior_sigma_deg: float = Field(
+        0.5, gt=0.0, description="ICP solve: 1-sigma pull to the predicted rotation (not in the information)"
+    )
     local_map_keyframes: int = Field(5, ge=1, description="keyframes kept in the local map")
     local_map_voxel_m: float = Field(0.01, gt=0.0)
 
@@ -194,6 +209,12 @@ class EstimatorConfig(_Section):
     gyro_sigma_rad_per_m: float = Field(0.003, gt=0.0)
     gyro_sigma_floor_rad: float = Field(2e-4, gt=0.0)
     attitude_sigma_deg: float = Field(0.15, gt=0.0)
+    attitude_correlation_m: float = Field(
+        0.5, gt=0.0, description="travel over which the IMU's attitude errors stay correlated (σ inflated to match)"
+    )
+    first_pose_sigma_yaw_deg: float = Field(
+        0.1, gt=0.0, description="heading of the first keyframe against the map frame (set at the first encoder sample)"
+    )
     encoder_kernel: Literal["none", "huber", "cauchy"] = "cauchy"
     icp_information_scale: float = Field(
         0.5, gt=0.0, le=1.0, description="share of the ICP information used (the wall is also in the axis factors)"
@@ -206,6 +227,12 @@ class EstimatorConfig(_Section):
         2e-4, gt=0.0, description="smallest axis-offset and radius sigma of one keyframe's fit"
     )
     axis_sigma_floor_deg: float = Field(0.05, gt=0.0, description="smallest axis-direction sigma of one fit")
+    keyframe_jitter_m: float = Field(
+        3e-4, ge=0.0, description="ring: lateral misregistration of the frames inside one keyframe (vibration)"
+    )
+    axis_max_sigma_deg: float = Field(
+        3.0, gt=0.0, description="no axis factor from a fit whose direction is this uncertain (one ring, standing still)"
+    )
     axis_max_misfit: float = Field(
         2.5, gt=0.0, description="no axis factor where the fit's σ0 exceeds this many point sigmas (bends)"
     )
@@ -284,11 +311,11 @@ class PipeslamConfig(_Section):
     report: ReportConfig = ReportConfig()
 
 
-def _deep_merge(base: dict[str, Any], update: Mapping[str, Any]) -> dict[str, Any]:
+def deep_merge(base: dict[str, Any], update: Mapping[str, Any]) -> dict[str, Any]:
     out = dict(base)
     for key, value in update.items():
         if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
-            out[key] = _deep_merge(dict(out[key]), value)
+            out[key] = deep_merge(dict(out[key]), value)
         else:
             out[key] = value
     return out
@@ -312,19 +339,20 @@ def parse_override(text: str) -> dict[str, Any]:
     return nested
 
 
-def _read_yaml(path: Path) -> dict[str, Any]:
+def read_yaml_mapping(path: Path, what: str = "config") -> dict[str, Any]:
+    """The mapping a YAML file holds; ``ConfigError`` naming the file if it is unreadable or not a mapping."""
     try:
         data = yaml.safe_load(path.read_text()) or {}
     except OSError as err:
-        raise ConfigError(f"{path}: cannot read config ({err.strerror or err})") from err
+        raise ConfigError(f"{path}: cannot read {what} ({err.strerror or err})") from err
     except yaml.YAMLError as err:
         raise ConfigError(f"{path}: not valid YAML ({err})") from err
     if not isinstance(data, dict):
-        raise ConfigError(f"{path}: a config must be a mapping of sections, got {type(data).__name__}")
+        raise ConfigError(f"{path}: a {what} must be a mapping of sections, got {type(data).__name__}")
     return data
 
 
-def _describe(err: ValidationError, source: str) -> str:
+def describe_validation_error(err: ValidationError, source: str) -> str:
     first = err.errors()[0]
     where = ".".join(str(p) for p in first["loc"]) or "(top level)"
     msg = first["msg"]
@@ -347,17 +375,17 @@ def load_config(
     source = "config"
     for path in files:
         path = Path(path)
-        data = _deep_merge(data, _read_yaml(path))
+        data = deep_merge(data, read_yaml_mapping(path))
         source = str(path)
     override_list = list(overrides)
     for text in override_list:
-        data = _deep_merge(data, parse_override(text))
+        data = deep_merge(data, parse_override(text))
     if override_list:
         source = f"{source} with --set"
     try:
         return PipeslamConfig.model_validate(data)
     except ValidationError as err:
-        raise ConfigError(_describe(err, source)) from err
+        raise ConfigError(describe_validation_error(err, source)) from err
 
 
 def validate_section(model: type[BaseModel], data: Mapping[str, Any], source: str) -> Any:
@@ -365,7 +393,7 @@ def validate_section(model: type[BaseModel], data: Mapping[str, Any], source: st
     try:
         return model.model_validate(dict(data))
     except ValidationError as err:
-        raise ConfigError(_describe(err, source)) from err
+        raise ConfigError(describe_validation_error(err, source)) from err
 
 
 def config_to_yaml(config: BaseModel) -> str:

@@ -15,10 +15,15 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from pipeslam.config import Extrinsic, _deep_merge, _describe, parse_override
+from pipeslam.config import (
+    Extrinsic,
+    deep_merge,
+    describe_validation_error,
+    parse_override,
+    read_yaml_mapping,
+)
 from pipeslam.errors import ConfigError
 from pipeslam.sim.pipe_spec import PipeSpec
 
@@ -298,19 +303,12 @@ def load_scenario(name_or_path: str | Path, overrides: Iterable[str] = ()) -> Sc
             raise ConfigError(
                 f"scenario {str(name_or_path)!r}: not a file and not one of {', '.join(scenario_names())}"
             )
-    try:
-        data: Any = yaml.safe_load(path.read_text())
-    except OSError as err:
-        raise ConfigError(f"{path}: cannot read scenario ({err.strerror or err})") from err
-    except yaml.YAMLError as err:
-        raise ConfigError(f"{path}: not valid YAML ({err})") from err
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: a scenario must be a mapping, got {type(data).__name__}")
+    data: dict[str, Any] = read_yaml_mapping(path, "scenario")
     override_list = list(overrides)
     for text in override_list:
-        data = _deep_merge(data, parse_override(text))
+        data = deep_merge(data, parse_override(text))
     source = f"{path} with --set" if override_list else str(path)
     try:
         return Scenario.model_validate(data)
     except ValidationError as err:
-        raise ConfigError(_describe(err, source)) from err
+        raise ConfigError(describe_validation_error(err, source)) from err

@@ -5,7 +5,10 @@ A piece is one straight stretch of pipe with its own axis frame ``A(j)``
 ``R(j)``.  A keyframe's local fit joins the current piece unless its axis
 direction in the map frame has turned by more than ``max_angle_rad`` from the
 piece's, or the piece is already longer than ``max_length_m`` (a long piece
-would hide a slow curve); then a new piece starts.
+would hide a slow curve); then a new piece starts.  A turn within three
+sigmas of the fit's direction is noise, not a turn.  The estimator starts a
+piece only when two consecutive fits agree on its direction, so one stray
+fit inside a bend does not become a piece.
 """
 
 from __future__ import annotations
@@ -38,8 +41,9 @@ class Piece:
 class PieceTracker:
     """Assigns local fits to pipe pieces, creating pieces as the pipe changes."""
 
-    def __init__(self, max_angle_rad: float, max_length_m: float):
+    def __init__(self, max_angle_rad: float, max_length_m: float, n_sigma: float = 3.0):
         self.max_angle_rad = max_angle_rad
+        self.n_sigma = n_sigma
         self.max_length_m = max_length_m
         self.pieces: list[Piece] = []
 
@@ -47,23 +51,40 @@ class PieceTracker:
     def current(self) -> Piece | None:
         return self.pieces[-1] if self.pieces else None
 
-    def assign(
-        self, direction_map: NDArray[np.float64], radius_m: float, distance_m: float, keyframe: int
-    ) -> tuple[Piece, bool]:
-        """The piece a fit with this map-frame axis direction belongs to, and whether it is new."""
+    def accepts(
+        self, reference_map: NDArray[np.float64], direction_map: NDArray[np.float64], sigma_direction_rad: float
+    ) -> bool:
+        """Whether a fit's map-frame axis direction continues ``reference_map`` (unit).
+
+        It turns away when the angle between them exceeds both ``max_angle_rad``
+        and ``n_sigma`` times the fit's direction sigma (a noisy fit must not
+        split a straight pipe into many pieces).
+        """
         d = direction_map / np.linalg.norm(direction_map)
+        angle = np.arccos(np.clip(abs(float(d @ reference_map)), -1.0, 1.0))
+        return bool(angle <= max(self.max_angle_rad, self.n_sigma * sigma_direction_rad))
+
+    def continues(self, direction_map: NDArray[np.float64], sigma_direction_rad: float, distance_m: float) -> bool:
+        """Whether the fit belongs to the current piece (same direction, piece not too long)."""
         piece = self.current
-        if piece is not None:
-            angle = np.arccos(np.clip(abs(float(d @ piece.direction_map)), -1.0, 1.0))
-            length = distance_m - piece.start_distance_m
-            if angle <= self.max_angle_rad and length <= self.max_length_m:
-                piece.end_distance_m = distance_m
-                piece.last_keyframe = keyframe
-                piece.n_fits += 1
-                return piece, False
+        if piece is None or distance_m - piece.start_distance_m > self.max_length_m:
+            return False
+        return self.accepts(piece.direction_map, direction_map, sigma_direction_rad)
+
+    def extend(self, distance_m: float, keyframe: int) -> Piece:
+        """Add one more fit (keyframe) to the current piece."""
+        piece = self.pieces[-1]
+        piece.end_distance_m = distance_m
+        piece.last_keyframe = keyframe
+        piece.n_fits += 1
+        return piece
+
+    def start(self, direction_map: NDArray[np.float64], radius_m: float, distance_m: float, keyframe: int) -> Piece:
+        """A new piece whose first fit is at ``keyframe``."""
+        d = direction_map / np.linalg.norm(direction_map)
         new = Piece(len(self.pieces), d, distance_m, distance_m, radius_m, keyframe)
         self.pieces.append(new)
-        return new, True
+        return new
 
     @staticmethod
     def initial_axis_frame(T_map_base: NDArray, point_base: NDArray, direction_base: NDArray) -> NDArray:

@@ -34,14 +34,15 @@ import gtsam
 import numpy as np
 from numpy.typing import NDArray
 
-from pipeslam.config import PipeslamConfig
+from pipeslam.config import EstimatorConfig, PipeslamConfig
 from pipeslam.cylinder import CylinderFit, fit_cylinder
 from pipeslam.errors import EstimationError, PipeslamError
 from pipeslam.estimation.deadreckoning import DeadReckoning
-from pipeslam.estimation.pieces import PieceTracker
+from pipeslam.estimation.pieces import Piece, PieceTracker
 from pipeslam.estimation.smoother import make_smoother
-from pipeslam.factors.continuity import make_bend_factor, make_joint_between_factor
-from pipeslam.factors.cylinder import AxisFit, make_axis_fit_factors, make_axis_gauge_factor
+from pipeslam.factors.axis_line import make_axis_line_factor
+from pipeslam.factors.continuity import make_bend_factor, make_joint_factor
+from pipeslam.factors.cylinder import make_axis_gauge_factor
 from pipeslam.factors.icp import make_icp_factor
 from pipeslam.factors.imu import make_attitude_factor, make_gyro_factor
 from pipeslam.factors.keys import A, R, S, X
@@ -49,7 +50,7 @@ from pipeslam.factors.ring import ring_point_sigmas
 from pipeslam.factors.wheel_scale import make_scale_prior, make_scaled_encoder_factor
 from pipeslam.frontend.registration import LocalMap, register, voxel_downsample
 from pipeslam.geometry import invert, transform_points
-from pipeslam.products import PieceEstimate, RunProducts
+from pipeslam.products import RunProducts
 from pipeslam.types import EncoderSample, ImuSample, LidarScan, Message, RingFrame, Trajectory
 
 __all__ = ["PipeSlam", "PoseUpdate"]
@@ -78,11 +79,57 @@ class _Keyframe:
 
 
 @dataclass(slots=True)
+class _LineFit:
+    """One keyframe's accepted local axis fit (base frame) and where it points in the map."""
+
+    keyframe: int
+    direction_base: NDArray[np.float64]
+    point_base: NDArray[np.float64]
+    basis: NDArray[np.float64]
+    covariance: NDArray[np.float64]
+    radius_m: float
+    sigma_radius_m: float
+    direction_map: NDArray[np.float64]
+    sigma_direction_rad: float
+    distance_m: float
+
+
+@dataclass(slots=True)
 class _RingBucket:
     t_ns: list[int] = field(default_factory=list)
     points_base: list[NDArray[np.float64]] = field(default_factory=list)
     wall: list[NDArray[np.bool_]] = field(default_factory=list)
     sigma: list[NDArray[np.float64]] = field(default_factory=list)
+
+
+def _line_measurement(
+    fit: CylinderFit, est: EstimatorConfig, points: NDArray[np.float64], n_frames: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Basis (2, 3) ⟂ the fitted axis and the 4×4 covariance of [direction (rad), offset (m)] along it.
+
+    The fit's covariance of ``[Y0, Z0, R, φ, θ]`` is in its own frame (columns
+    ``[d, e₁, e₂]``), so rows ``e₁, e₂`` (re-orthogonalised against the final
+    direction) carry ``(φ, θ, Y0, Z0)``; it is scaled by
+    ``axis_sigma_scale²`` and the floors' variances are added.  A keyframe
+    made of ``n_frames > 1`` frames (ring) placed by dead reckoning inherits
+    their lateral misregistration ``σ_j = keyframe_jitter_m``, which the fit
+    cannot see: like a line fitted through n frames spread over the points'
+    axial span L, it adds ``σ_j²·12/(n L²)`` to the direction variance and
+    ``σ_j²/n`` to the offset variance.
+    """
+    d = fit.direction
+    e1 = fit.T_world_fit[:3, 1] - (fit.T_world_fit[:3, 1] @ d) * d
+    e1 /= np.linalg.norm(e1)
+    basis = np.vstack([e1, np.cross(d, e1)])
+    idx = [3, 4, 0, 1]
+    var_dir = np.radians(est.axis_sigma_floor_deg) ** 2
+    var_off = est.axis_sigma_floor_m**2
+    if n_frames > 1 and est.keyframe_jitter_m > 0.0:
+        span = max(float(np.ptp(points[fit.inliers] @ d)), 1e-3)
+        var_dir += 12.0 * est.keyframe_jitter_m**2 / (n_frames * span**2)
+        var_off += est.keyframe_jitter_m**2 / n_frames
+    cov = fit.covariance[np.ix_(idx, idx)] * est.axis_sigma_scale**2 + np.diag([var_dir, var_dir, var_off, var_off])
+    return basis, cov
 
 
 class PipeSlam:
@@ -111,6 +158,7 @@ class PipeSlam:
         self._pending: deque[LidarScan | RingFrame] = deque()
         self._T_pred: list[NDArray[np.float64]] = []
         self._last_fit: CylinderFit | None = None
+        self._candidate: _LineFit | None = None
         self._updates: list[PoseUpdate] = []
         self._update_seconds: list[float] = []
         self._work_start: float | None = None
@@ -165,7 +213,7 @@ class PipeSlam:
                 self._ring_frame(record)
 
     # --- LiDAR ----------------------------------------------------------------
-    def _lidar_keyframe(self, kf) -> None:  # noqa: ANN001 - pipeslam.frontend.lidar.LidarKeyframe
+    def _lidar_keyframe(self, kf) -> None:
         wall = kf.points_base[kf.wall_mask]
         sigma = kf.point_sigma_m[kf.wall_mask]
         map_points = voxel_downsample(kf.points_base, self._est.map_voxel_m)
@@ -203,7 +251,7 @@ class PipeSlam:
         points = np.vstack([transform_points(T, p) for T, p in zip(T_kf_frames, bucket.points_base, strict=True)])
         wall = np.concatenate(bucket.wall)
         sigma = np.concatenate(bucket.sigma)
-        self._add_keyframe(t_kf, points[wall], sigma[wall], None, points, sigma)
+        self._add_keyframe(t_kf, points[wall], sigma[wall], None, points, sigma, n_frames=len(bucket.t_ns))
 
     # --- the graph -----------------------------------------------------------
     def _add_keyframe(
@@ -214,6 +262,7 @@ class PipeSlam:
         fit_window: NDArray[np.bool_] | None,
         map_points_base: NDArray[np.float64],
         map_sigma: NDArray[np.float64] | None,
+        n_frames: int = 1,
     ) -> None:
         est = self._est
         k = len(self._keyframes)
@@ -224,17 +273,15 @@ class PipeSlam:
         stamps: dict[int, float] = {}
         current = self._smoother.current()
         self._icp_eigenvalues = None
+        step = abs(distance - self._keyframes[-1].distance_m) if k else 0.0
         if k == 0:
             T_init = T_pred
-            sig = np.radians(est.attitude_sigma_deg)
-            prior = gtsam.noiseModel.Diagonal.Sigmas(np.array([sig, sig, 1e-6, 1e-6, 1e-6, 1e-6]))
-            factors.add(gtsam.PriorFactorPose3(X(0), gtsam.Pose3(T_pred), prior))
+            factors.add(self._first_pose_prior(T_pred, distance))
             factors.add(make_scale_prior(S(0), est.encoder_scale_sigma_rel))
             values.insert(S(0), np.array([1.0]))
         else:
             T_prev_est = current.atPose3(X(k - 1)).matrix()
             T_rel = invert(self._T_pred[-1]) @ T_pred
-            step = abs(distance - self._keyframes[-1].distance_m)
             sig_along = est.encoder_sigma_rel * step + est.encoder_sigma_floor_m
             sig_lat = est.nonholonomic_sigma_rel * step + est.encoder_sigma_floor_m
             sig_rot = est.gyro_sigma_rad_per_m * step + est.gyro_sigma_floor_rad
@@ -252,13 +299,17 @@ class PipeSlam:
                 T_init = self._add_icp(factors, k, wall_base, T_rel, T_init)
         up = self._dr.up_in_base(t_ns)
         if up is not None:
-            factors.add(make_attitude_factor(X(k), up, np.radians(est.attitude_sigma_deg)))
+            # the IMU's attitude error is correlated over attitude_correlation_m of travel: spread
+            # one σ over the keyframes in that stretch instead of averaging them as independent
+            n_correlated = est.attitude_correlation_m / max(step, 0.1 * est.keyframe_distance_m)
+            sigma_up = np.radians(est.attitude_sigma_deg) * np.sqrt(max(1.0, n_correlated))
+            factors.add(make_attitude_factor(X(k), up, sigma_up))
         values.insert(X(k), gtsam.Pose3(T_init))
         stamps[X(k)] = distance
         stamps[S(0)] = distance  # the scale lives as long as the mission
         fit_points = wall_base if fit_window is None else wall_base[fit_window]
         fit_sigma = wall_sigma if fit_window is None else wall_sigma[fit_window]
-        self._add_axis(factors, values, stamps, current, k, T_init, fit_points, fit_sigma, distance)
+        self._add_axis(factors, values, stamps, current, k, T_init, fit_points, fit_sigma, distance, n_frames)
         self._smoother.add(factors, values, stamps)
         self._T_pred.append(T_pred)
         sigma = map_sigma if map_sigma is not None else None
@@ -278,7 +329,21 @@ class PipeSlam:
             self._work_start = None
         self._pieces.remember(self._smoother.current())
 
-    def _add_icp(self, factors, k, wall_base, T_rel, T_init):  # noqa: ANN001, ANN202
+    def _first_pose_prior(self, T_pred: NDArray[np.float64], distance_m: float) -> gtsam.PriorFactorPose3:
+        """Prior on X(0) at the dead reckoning's pose; the map frame is fixed at the first encoder sample.
+
+        Tangent order ``[rx, ry, rz, tx, ty, tz]`` (base frame): roll and pitch
+        σ the IMU's attitude, yaw ``first_pose_sigma_yaw_deg``, position the
+        encoder's error over the ``distance_m`` already travelled (scale and
+        random part) plus its floor.
+        """
+        est = self._est
+        sig_tilt = np.radians(est.attitude_sigma_deg)
+        sig_t = est.encoder_sigma_floor_m + (est.encoder_scale_sigma_rel + est.encoder_sigma_rel) * abs(distance_m)
+        sigmas = np.array([sig_tilt, sig_tilt, np.radians(est.first_pose_sigma_yaw_deg), sig_t, sig_t, sig_t])
+        return gtsam.PriorFactorPose3(X(0), gtsam.Pose3(T_pred), gtsam.noiseModel.Diagonal.Sigmas(sigmas))
+
+    def _add_icp(self, factors, k, wall_base, T_rel, T_init):
         cfg = self.config.frontend.lidar
         try:
             reg = register(
@@ -293,7 +358,7 @@ class PipeSlam:
         self._icp_eigenvalues = reg.eigenvalues
         return self._smoother.current().atPose3(X(k - 1)).matrix() @ reg.T_target_source
 
-    def _add_axis(self, factors, values, stamps, current, k, T_init, points, sigma, distance) -> None:  # noqa: ANN001
+    def _add_axis(self, factors, values, stamps, current, k, T_init, points, sigma, distance, n_frames) -> None:
         est_cfg = self._est
         cfg = self.config.frontend.lidar if self.sensor == "lidar" else None
         min_points = cfg.fit_min_points if cfg is not None else 30
@@ -310,39 +375,55 @@ class PipeSlam:
             log.debug("keyframe %d: no axis factor, misfit %.1f of the point noise", k, misfit)
             self._last_fit = None
             return
+        basis, cov = _line_measurement(fit, est_cfg, points, n_frames)
+        sig_dir = float(np.sqrt(0.5 * (cov[0, 0] + cov[1, 1])))
+        if not sig_dir <= np.radians(est_cfg.axis_max_sigma_deg):  # e.g. one ring while standing still
+            log.debug("keyframe %d: no axis factor, direction sigma %.1f deg", k, np.degrees(sig_dir))
+            return
         self._last_fit = fit
-        # sigmas at the fit's own axis point (nearest the inliers' centroid); the factor
-        # carries them to the axis origin it uses
-        cov = fit.covariance * self._est.axis_sigma_scale**2
-        sig_dir = max(float(np.sqrt(0.5 * (cov[3, 3] + cov[4, 4]))), np.radians(self._est.axis_sigma_floor_deg))
-        sig_off = max(float(np.sqrt(0.5 * (cov[0, 0] + cov[1, 1]))), self._est.axis_sigma_floor_m)
         d_base = fit.direction if fit.direction[0] >= 0 else -fit.direction
-        d_map = T_init[:3, :3] @ d_base
-        piece, is_new = self._pieces.assign(d_map, fit.radius_m, distance, k)
-        if is_new:
-            T_map_axis = self._pieces.initial_axis_frame(T_init, fit.point, d_base)
-            values.insert(A(piece.index), gtsam.Pose3(T_map_axis))
-            values.insert(R(piece.index), np.array([fit.radius_m]))
-            # the axis frame's roll and axial origin are pure gauge; a firm prior keeps the
-            # fixed-lag system well conditioned (σ = 1 made iSAM2 call it indeterminate)
-            factors.add(make_axis_gauge_factor(A(piece.index), gtsam.Pose3(T_map_axis), 0.01, 0.01))
-            estimate = gtsam.Values(current)
-            estimate.insert(A(piece.index), gtsam.Pose3(T_map_axis))
-            if piece.index > 0 and estimate.exists(A(piece.index - 1)):
-                factors.add(self._continuity_factor(piece.index, k, estimate))
-        else:
-            estimate = gtsam.Values(current)
-        if not estimate.exists(X(k)):
-            estimate.insert(X(k), gtsam.Pose3(T_init))
-        axis_fit = AxisFit(
-            direction_base=d_base, point_base=fit.point, radius_m=fit.radius_m,
-            sigma_direction_rad=sig_dir, sigma_offset_m=sig_off,
-            sigma_radius_m=max(fit.radius_sigma_m * self._est.axis_sigma_scale, self._est.axis_sigma_floor_m),
-        )
-        for factor in make_axis_fit_factors(X(k), A(piece.index), R(piece.index), axis_fit, estimate):
-            factors.add(factor)
+        sig_r = max(fit.radius_sigma_m * est_cfg.axis_sigma_scale, est_cfg.axis_sigma_floor_m)
+        line = _LineFit(k, d_base, fit.point, basis, cov, fit.radius_m, sig_r, T_init[:3, :3] @ d_base, sig_dir, distance)
+        cand, self._candidate = self._candidate, None
+        if self._pieces.continues(line.direction_map, sig_dir, distance):
+            piece = self._pieces.extend(distance, k)
+        elif cand is not None and cand.keyframe == k - 1 and self._pieces.accepts(
+            cand.direction_map / np.linalg.norm(cand.direction_map), line.direction_map, sig_dir
+        ):  # two consecutive fits agree: a new piece starts at the first of them
+            piece = self._start_piece(factors, values, current, cand, T_init)
+            self._pieces.extend(distance, k)
+            self._add_line(factors, piece.index, cand)
+        else:  # a first fit in a new direction waits for the next one to confirm it
+            self._candidate = line
+            return
+        self._add_line(factors, piece.index, line)
         stamps[A(piece.index)] = distance
         stamps[R(piece.index)] = distance
+
+    def _start_piece(self, factors, values, current, cand: _LineFit, T_init) -> Piece:
+        """A new piece from a confirmed fit: its axis frame, radius, gauge and continuity factors."""
+        piece = self._pieces.start(cand.direction_map, cand.radius_m, cand.distance_m, cand.keyframe)
+        T_cand = current.atPose3(X(cand.keyframe)).matrix() if current.exists(X(cand.keyframe)) else T_init
+        T_map_axis = self._pieces.initial_axis_frame(T_cand, cand.point_base, cand.direction_base)
+        values.insert(A(piece.index), gtsam.Pose3(T_map_axis))
+        values.insert(R(piece.index), np.array([cand.radius_m]))
+        # the axis frame's roll and axial origin are pure gauge; a firm prior keeps the
+        # fixed-lag system well conditioned (σ = 1 made iSAM2 call it indeterminate)
+        factors.add(make_axis_gauge_factor(A(piece.index), gtsam.Pose3(T_map_axis), 0.01, 0.01))
+        if piece.index > 0:
+            estimate = gtsam.Values(current)
+            estimate.insert(A(piece.index), gtsam.Pose3(T_map_axis))
+            if estimate.exists(A(piece.index - 1)):
+                factors.add(self._continuity_factor(piece.index, cand.keyframe, estimate))
+        return piece
+
+    @staticmethod
+    def _add_line(factors: gtsam.NonlinearFactorGraph, j: int, line: _LineFit) -> None:
+        """The fit's axis-line factor on X(k), A(j) and its radius prior on R(j)."""
+        factors.add(make_axis_line_factor(X(line.keyframe), A(j), line.direction_base, line.point_base, line.basis,
+                                          line.covariance))
+        factors.add(gtsam.PriorFactorVector(R(j), np.array([line.radius_m]),
+                                            gtsam.noiseModel.Isotropic.Sigma(1, line.sigma_radius_m)))
 
     def _continuity_factor(self, j: int, k: int, estimate: gtsam.Values) -> gtsam.NonlinearFactor:
         """Joint (small deflection, fits on consecutive keyframes) or bend (coplanar axes) factor."""
@@ -352,9 +433,7 @@ class PipeSlam:
         angle = np.degrees(np.arccos(np.clip(float(x_prev @ x_new), -1.0, 1.0)))
         contiguous = self._pieces.pieces[j - 1].last_keyframe == k - 1
         if contiguous and angle <= est.joint_max_deflection_deg:
-            return make_joint_between_factor(
-                A(j - 1), A(j), np.radians(est.joint_sigma_deflection_deg), est.joint_sigma_offset_m, estimate
-            )
+            return make_joint_factor(A(j - 1), A(j), np.radians(est.joint_sigma_deflection_deg), est.joint_sigma_offset_m)
         return make_bend_factor(A(j - 1), A(j), est.joint_sigma_offset_m)
 
     # --- output ----------------------------------------------------------------

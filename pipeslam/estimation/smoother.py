@@ -81,7 +81,7 @@ def gauss_newton(
         delta = graph.linearize(values).optimize()
         step = 1.0
         for _ in range(8):
-            trial = values.retract(delta if step == 1.0 else _scaled(delta, step))
+            trial = values.retract(delta if step == 1.0 else delta.scale(step))
             trial_error = graph.error(trial)
             if trial_error <= error:
                 break
@@ -93,13 +93,6 @@ def gauss_newton(
         if decrease < tol:
             break
     return values
-
-
-def _scaled(delta: gtsam.VectorValues, factor: float) -> gtsam.VectorValues:
-    out = gtsam.VectorValues()
-    for key in delta.keys():
-        out.insert(key, delta.at(key) * factor)
-    return out
 
 
 class OnlineSmoother:

@@ -1,0 +1,125 @@
+"""Axis-line factor: a keyframe's locally fitted pipe axis, as an exact line constraint.
+
+A keyframe's local cylinder fit measures, in its base frame, an axis line
+through ``p`` (3,) with unit direction ``d`` (3,), and the 4×4 covariance of
+its offset and direction in a basis ``U = [u₁; u₂]`` (2, 3) perpendicular to
+``d``.  Variables: ``X(k) = T_map_base = (R_x, t_x)`` and ``A(j) =
+T_map_axis = (R_a, t_a)`` (x along the piece's axis, origin on it).  The
+piece's axis in the base frame has direction and origin
+
+    a = R_xᵀ R_a e_x,     o = R_xᵀ (t_a − t_x),
+
+and meets the plane through ``p`` perpendicular to ``d`` at
+``q = o + λ a``, ``λ = d·(p − o) / (d·a)``.  The error (4,) is
+
+    e = [U a,  U (q − p)]      (sines of the direction error, rad; offset, m)
+
+exactly the fit's parameters ``(φ, θ, Y0, Z0)`` when ``U`` is the fit
+frame's ``[e₁; e₂]``, so the fit's own covariance is the noise model.  Unlike
+``BetweenFactorPose3(X, A)`` with "free" roll and axial components (see
+:func:`pipeslam.factors.cylinder.make_axis_fit_factors`) no component is
+free and nothing couples the axial position into the error through Pose3's
+Logmap (``V(ω)⁻¹ t``), so the factor never needs refreshing and carries no
+spurious information along the axis.  It is invariant under ``d → −d``.
+
+Jacobians for right perturbations ``T·Exp([ω, v])`` (X) and ``T·Exp([φ, u])``
+(A), with ``R_xa = R_xᵀ R_a``, ``c = d·a`` and ``P = U − (U a) dᵀ / c``:
+
+    ∂a/∂ω = [a]×,  ∂a/∂φ = −R_xa [e_x]×,  ∂o/∂ω = [o]×,  ∂o/∂v = −I,  ∂o/∂u = R_xa,
+    ∂(U a) = U ∂a,   ∂(U (q − p)) = P (∂o + λ ∂a).
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import gtsam
+import numpy as np
+from numpy.typing import ArrayLike
+
+from pipeslam.errors import InputError
+from pipeslam.geometry import skew
+
+from ._common import pose_rt
+
+__all__ = ["axis_line_error", "make_axis_line_factor"]
+
+_SKEW_EX = skew(np.array([1.0, 0.0, 0.0]))
+_MIN_COS = 1e-3
+
+
+def axis_line_error(
+    d: np.ndarray,
+    p: np.ndarray,
+    U: np.ndarray,
+    this: gtsam.CustomFactor,
+    values: gtsam.Values,
+    jacobians: list[np.ndarray] | None,
+) -> np.ndarray:
+    """Error ``[U a, U (q − p)]`` (4,) of the piece axis against the measured line; Jacobians (4, 6), (4, 6)."""
+    key_x, key_a = this.keys()
+    R_x, t_x = pose_rt(values, key_x)
+    R_a, t_a = pose_rt(values, key_a)
+    R_xa = R_x.T @ R_a
+    a = R_xa[:, 0]
+    o = R_x.T @ (t_a - t_x)
+    c = float(d @ a)
+    if abs(c) < _MIN_COS:  # the piece axis is perpendicular to the fitted one: a gross outlier
+        c = _MIN_COS if c >= 0.0 else -_MIN_COS
+    lam = float(d @ (p - o)) / c
+    Ua = U @ a
+    if jacobians is not None:
+        P = U - np.outer(Ua, d) / c
+        da_dw = skew(a)
+        da_dphi = -R_xa @ _SKEW_EX
+        J_x = np.zeros((4, 6))
+        J_x[:2, :3] = U @ da_dw
+        J_x[2:, :3] = P @ (skew(o) + lam * da_dw)
+        J_x[2:, 3:] = -P
+        J_a = np.zeros((4, 6))
+        J_a[:2, :3] = U @ da_dphi
+        J_a[2:, :3] = lam * (P @ da_dphi)
+        J_a[2:, 3:] = P @ R_xa
+        jacobians[0], jacobians[1] = J_x, J_a
+    return np.concatenate([Ua, U @ (o + lam * a - p)])
+
+
+def make_axis_line_factor(
+    key_x: int,
+    key_a: int,
+    direction_base: ArrayLike,
+    point_base: ArrayLike,
+    basis_base: ArrayLike,
+    covariance: ArrayLike,
+) -> gtsam.CustomFactor:
+    """Axis-line factor between ``X(k)`` and the piece's axis frame ``A(j)``.
+
+    Parameters
+    ----------
+    key_x, key_a : int
+        Keys of ``T_map_base`` and ``T_map_axis``.
+    direction_base : array-like, shape (3,)
+        Fitted axis direction in the base frame (either sign).
+    point_base : array-like, shape (3,)
+        Fitted axis point in the base frame (m), where the offset is measured.
+    basis_base : array-like, shape (2, 3)
+        Rows ``u₁, u₂``: orthonormal, perpendicular to the direction.
+    covariance : array-like, shape (4, 4)
+        Covariance of ``[direction along u₁, u₂ (rad); offset along u₁, u₂ (m)]``.
+    """
+    d = np.asarray(direction_base, dtype=float)
+    p = np.asarray(point_base, dtype=float)
+    U = np.asarray(basis_base, dtype=float)
+    cov = np.asarray(covariance, dtype=float)
+    if d.shape != (3,) or p.shape != (3,) or U.shape != (2, 3) or cov.shape != (4, 4):
+        raise InputError(
+            f"axis line needs direction (3,), point (3,), basis (2, 3), covariance (4, 4); "
+            f"got {d.shape}, {p.shape}, {U.shape}, {cov.shape}"
+        )
+    d = d / np.linalg.norm(d)
+    if not np.allclose(U @ U.T, np.eye(2), atol=1e-9) or np.abs(U @ d).max() > 1e-9:
+        raise InputError("axis line basis_base must be two orthonormal rows perpendicular to the direction")
+    if not np.all(np.isfinite(cov)) or np.linalg.eigvalsh(0.5 * (cov + cov.T)).min() <= 0.0:
+        raise InputError("axis line covariance must be finite and positive definite")
+    noise = gtsam.noiseModel.Gaussian.Covariance(0.5 * (cov + cov.T))
+    return gtsam.CustomFactor(noise, [key_x, key_a], partial(axis_line_error, d, p, U))

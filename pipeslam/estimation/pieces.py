@@ -19,6 +19,8 @@ import gtsam
 import numpy as np
 from numpy.typing import NDArray
 
+from pipeslam.errors import EstimationError
+from pipeslam.factors.continuity import bend_geometry
 from pipeslam.factors.keys import A, R
 from pipeslam.products import PieceEstimate
 
@@ -108,12 +110,33 @@ class PieceTracker:
                 piece.T_map_axis = values.atPose3(A(piece.index)).matrix()
                 piece.radius_m = float(values.atVector(R(piece.index))[0])
 
-    def estimates(self, radius_sigmas: dict[int, float]) -> list[PieceEstimate]:
-        """The pieces as :class:`PieceEstimate`, chainage from the distance travelled."""
+    def estimates(self, radius_sigmas: dict[int, float], bend_min_deg: float) -> list[PieceEstimate]:
+        """The pieces as :class:`PieceEstimate`, chainage from the distance travelled.
+
+        A straight piece whose axis turned by more than ``bend_min_deg`` from the
+        previous piece's follows a bend: it carries the bend's angle and, where
+        :func:`~pipeslam.factors.continuity.bend_geometry` finds the arc, its
+        radius (axial ends from the distance travelled, the axis frame's
+        origin at each piece's first fit).
+        """
         out = []
         for piece in self.pieces:
             if piece.T_map_axis is None:
                 continue
+            angle_deg, bend_radius = None, None
+            prev = self.pieces[piece.index - 1] if piece.index > 0 else None
+            if prev is not None and prev.T_map_axis is not None:
+                cos_t = float(np.clip(prev.T_map_axis[:3, 0] @ piece.T_map_axis[:3, 0], -1.0, 1.0))
+                if np.degrees(np.arccos(cos_t)) > bend_min_deg:
+                    angle_deg = float(np.degrees(np.arccos(cos_t)))
+                    try:
+                        geometry = bend_geometry(
+                            gtsam.Pose3(prev.T_map_axis), gtsam.Pose3(piece.T_map_axis),
+                            prev.end_distance_m - prev.start_distance_m, 0.0,
+                        )
+                        bend_radius = geometry.radius_m
+                    except EstimationError:
+                        bend_radius = None
             out.append(
                 PieceEstimate(
                     index=piece.index,
@@ -123,6 +146,8 @@ class PieceTracker:
                     T_map_axis=piece.T_map_axis,
                     radius_m=piece.radius_m,
                     radius_sigma_m=radius_sigmas.get(piece.index, float("nan")),
+                    bend_angle_deg=angle_deg,
+                    bend_radius_m=bend_radius,
                 )
             )
         return out

@@ -465,7 +465,7 @@ class PipeSlam:
             for j in range(len(self._pieces.pieces))
             if R(j) in result.covariances
         }
-        pieces = self._pieces.estimates(sigmas_r)
+        pieces = self._pieces.estimates(sigmas_r, self._est.joint_max_deflection_deg)
         return RunProducts(
             method="pipeslam", mode=self.mode, sensor=self.sensor,  # type: ignore[arg-type]
             trajectory=Trajectory(t, T, cov), points_map=np.vstack(points),

@@ -1,0 +1,29 @@
+"""Short simulated ring missions, written once per session into a tmp dir."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from pipeslam.sim import load_scenario, write_simulation
+
+
+def _simulate(root: Path, name: str, seed: int, overrides: list[str]) -> Path:
+    return write_simulation(load_scenario("pirate", overrides), root / name, seed=seed)
+
+
+@pytest.fixture(scope="session")
+def ring_straight(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """1 m of straight 118 mm pipe with a laser-ring rig (seed 21), at 0.2 m/s."""
+    root = tmp_path_factory.mktemp("ring_straight")
+    return _simulate(root, "mission", 21, ["robot.travel_m=1.0", "robot.speed_mps=0.2", "robot.stops=[]"])
+
+
+@pytest.fixture(scope="session")
+def ring_elbow(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The ring rig through the 90° elbow: 0.5 m before it to ~0.45 m after (seed 22)."""
+    root = tmp_path_factory.mktemp("ring_elbow")
+    return _simulate(
+        root, "mission", 22, ["robot.start_m=1.1", "robot.travel_m=1.2", "robot.speed_mps=0.2", "robot.stops=[]"]
+    )

@@ -45,7 +45,7 @@ def test_circle_in_the_map_frame_with_yaw_removed_and_imu_extrinsic() -> None:
 
 
 def test_poses_at_interpolates_between_encoder_samples() -> None:
-    t, imu, enc, truth_xy, _ = _circle_mission(5.0, 0.1, 0.0, np.eye(4), rate_hz=20.0)
+    _t, imu, enc, truth_xy, _ = _circle_mission(5.0, 0.1, 0.0, np.eye(4), rate_hz=20.0)
     dr = DeadReckoning(np.eye(4))
     for s in imu:
         dr.add_imu(s)

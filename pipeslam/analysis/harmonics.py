@@ -107,7 +107,9 @@ def fit_harmonics(
         Slices with fewer weighted points get NaN coefficients.
     min_sectors : int
         ... and so do slices whose points (masked or not) fill fewer of the
-        twelve 30° clock sectors (a partly seen section does not fix its harmonics).
+        twelve 30° clock sectors (a partly seen section does not fix its harmonics),
+        slices left with fewer than 35 % of the median slice's unmasked points,
+        and slices whose robust fit rejects more than half of their points.
     iterations : int
         Tukey re-weighting rounds after the first unweighted solve.
     """
@@ -119,6 +121,9 @@ def fit_harmonics(
     sectors = (filled.reshape(n_slices, 12) > 0).sum(axis=1)
     if mask is not None:
         valid &= mask
+    n_valid = np.bincount(idx[valid], minlength=n_slices)
+    typical = np.median(n_valid[n_valid > 0]) if np.any(n_valid > 0) else 0.0
+    supported = (n_valid >= 0.35 * typical) & (sectors >= min_sectors)
     A = design_matrix(theta_rad, order)
     w = valid.astype(float)
     coeffs = np.full((n_slices, n_par), np.nan)
@@ -145,7 +150,7 @@ def fit_harmonics(
             axis=1,
         )
         count = np.bincount(idx, weights=(w > 0).astype(float), minlength=n_slices).astype(np.int64)
-        ok = (count >= max(min_points, n_par + 1)) & (sectors >= min_sectors)
+        ok = supported & (count >= max(min_points, n_par + 1)) & (count >= 0.5 * n_valid)
         ok[ok] = np.linalg.cond(N[ok]) < 1e8
         coeffs[:] = np.nan
         if np.any(ok):

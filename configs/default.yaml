@@ -71,7 +71,7 @@ analysis: {profile_step_m: 0.1, station_step_m: 0.05, centerline_slice_m: null, 
   deposit_min_length_m: 0.5, deposit_clock_tolerance_deg: 60.0, joint_max_length_m: 0.12,
   joint_bin_m: 0.01, joint_min_fraction: 0.25, joint_min_width_deg: 180.0, junction_min_width_deg: 20.0,
   junction_min_length_m: 0.05, junction_min_depth_m: 0.02, bend_min_angle_deg: 5.0,
-  segment_max_length_m: 3.0, bend_min_curvature_per_m: 0.05, bend_window_m: 0.25,
+  segment_max_length_m: 3.0, bend_min_curvature_per_m: 0.05, bend_window_m: null,
   end_min_travel_m: 0.2}
 report:
   colormap: cividis

@@ -281,7 +281,9 @@ class AnalysisConfig(_Section):
     bend_min_angle_deg: float = Field(5.0, gt=0.0)
     segment_max_length_m: float = Field(3.0, gt=0.0, description="longest straight part fitted as one cylinder")
     bend_min_curvature_per_m: float = Field(0.05, gt=0.0, description="curvature above which the axis bends")
-    bend_window_m: float = Field(0.25, gt=0.0, description="half-baseline of the curvature estimate")
+    bend_window_m: float | None = Field(
+        None, gt=0.0, description="half-baseline of the curvature estimate (default: twice the pipe radius, 5 … 25 cm)"
+    )
     end_min_travel_m: float = Field(
         0.2, gt=0.0, description="an open end: the far limit of view stays put while the robot travels this far"
     )

@@ -1,7 +1,7 @@
 """Bends from the centreline's curvature.
 
 The curvature at chainage s is estimated over a baseline of ±L
-(``bend_window_m``): κ(s) = ∠(t(s − L), t(s + L)) / 2L.  Runs of stations
+(``bend_window_m``; by default twice the pipe radius, 5 … 25 cm): κ(s) = ∠(t(s − L), t(s + L)) / 2L.  Runs of stations
 with κ above ``bend_min_curvature_per_m`` are bend candidates; within a run
 the bend spans the stations with κ ≥ κ_max / 2 (for an arc longer than 2L that
 is the arc itself).  Its angle is the turn between the tangents before and
@@ -40,7 +40,9 @@ def detect_bends(cl: Centerline, cfg: AnalysisConfig) -> list[Anomaly]:
     """Bends of at least ``bend_min_angle_deg`` along the centreline (see module docstring)."""
     if len(cl.chainage_m) < 3:
         return []
-    kappa, t_minus, t_plus = curvature(cl, cfg.bend_window_m)
+    radius = float(np.nanmedian(cl.radius_m)) if np.any(np.isfinite(cl.radius_m)) else 0.125
+    window = cfg.bend_window_m if cfg.bend_window_m is not None else float(np.clip(2.0 * radius, 0.05, 0.25))
+    kappa, t_minus, t_plus = curvature(cl, window)
     runs, n = label(np.nan_to_num(kappa) > cfg.bend_min_curvature_per_m)
     s = cl.chainage_m
     bends: list[Anomaly] = []
@@ -52,7 +54,7 @@ def detect_bends(cl: Centerline, cfg: AnalysisConfig) -> list[Anomaly]:
         if np.degrees(angle) < cfg.bend_min_angle_deg:
             continue
         start, end = float(s[half[0]]), float(s[half[-1]])
-        length = max(end - start, 2.0 * cfg.bend_window_m)
+        length = max(end - start, 2.0 * window)
         mid = 0.5 * (start + end)
         m = int(np.argmin(np.abs(s - mid)))
         inward = turn_out - turn_in

@@ -109,6 +109,7 @@ def test_sim_elbow_junction_and_obstacle(pirate):
         by_kind["bend"]["angle_deg"], abs=3.0
     )
     assert abs(_wrap(bends[0].clock_deg - by_kind["bend"]["clock_deg"])) <= 10.0
+    assert bends[0].details["bend_radius_m"] == pytest.approx(by_kind["bend"]["radius_m"], rel=0.25)
     junctions = [a for a in analysis.anomalies if a.kind == "junction"]
     assert len(junctions) == 1
     assert junctions[0].chainage_m == pytest.approx(by_kind["junction"]["chainage_m"], abs=0.05)

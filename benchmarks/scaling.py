@@ -1,7 +1,7 @@
 """How per-keyframe update time and peak memory grow with mission length.
 
 Run: ``.venv/bin/python benchmarks/scaling.py [--scenario long] [--lengths 10 100 1000]
-[--modes online batch] [--work DIR] [--json FILE] [--figure docs/figures/scaling.png]``.
+[--modes online batch] [--work DIR] [--timeout S] [--json FILE] [--figure docs/figures/scaling.png]``.
 
 For each length L the scenario is simulated with ``pipeslam simulate SCENARIO
 --set length_m=L`` (a child process; reused when ``--work`` already holds
@@ -12,7 +12,10 @@ front end plus graph update per keyframe; in batch mode the final
 whole-mission solve is not in them but in the estimate's runtime), their
 median and 99th percentile, the estimate's runtime, the whole run's wall
 time and the child's peak resident memory (``ru_maxrss`` from ``wait4``).
-A run that fails is recorded with its error line, not hidden.
+A run that fails is recorded with its error line, not hidden; one that runs
+longer than ``--timeout`` seconds is killed and recorded as not finished,
+with its peak memory up to then (``VmHWM``).  ``--table-from FILE`` reprints
+the table of an earlier ``--json`` file.
 
 Wall times on a shared machine are inflated by other processes; the load
 average is recorded before and after each run.
@@ -40,26 +43,49 @@ from pipeslam.io.atomic import atomic_path, write_json
 PIPESLAM = Path(sys.executable).with_name("pipeslam")
 
 
-def _child(cmd: list[str]) -> dict[str, Any]:
-    """Run ``cmd``; return its exit code, wall time, peak RSS (MiB) and last stderr line."""
+def _peak_rss_kib(pid: int) -> float:
+    """The running process's peak resident memory so far (``VmHWM``), KiB; NaN if unreadable."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return float("nan")
+    lines = [ln for ln in status.splitlines() if ln.startswith("VmHWM:")]
+    return float(lines[0].split()[1]) if lines else float("nan")
+
+
+def _child(cmd: list[str], timeout_s: float | None = None) -> dict[str, Any]:
+    """Run ``cmd``; return its exit code, wall time, peak RSS (MiB) and last stderr line.
+
+    With ``timeout_s`` the child is killed once it has run that long; its peak
+    memory is then the ``VmHWM`` read just before the kill.
+    """
     load = os.getloadavg()[0]
     start = time.perf_counter()
+    timed_out, hwm_kib = False, float("nan")
     with tempfile.TemporaryFile() as err:
         proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err)
-        _, status, usage = os.wait4(
-            proc.pid, 0
-        )  # reaps the child: its own rusage, not RUSAGE_CHILDREN's max
+        while True:  # wait4 reaps the child and gives its own rusage (not RUSAGE_CHILDREN's max)
+            pid, status, usage = os.wait4(proc.pid, os.WNOHANG if timeout_s else 0)
+            if pid:
+                break
+            if time.perf_counter() - start > timeout_s:  # type: ignore[operator]
+                hwm_kib, timed_out = _peak_rss_kib(proc.pid), True
+                proc.kill()
+            time.sleep(1.0)
         proc.returncode = returncode = os.waitstatus_to_exitcode(status)
         err.seek(0)
         lines = [ln for ln in err.read().decode(errors="replace").splitlines() if ln.strip()]
-    return {
+    row = {
         "returncode": returncode,
         "wall_s": time.perf_counter() - start,
-        "peak_rss_mib": usage.ru_maxrss / 1024.0,  # Linux: kilobytes
+        "peak_rss_mib": (hwm_kib if timed_out else usage.ru_maxrss) / 1024.0,  # Linux: KiB
         "loadavg_before": load,
         "loadavg_after": os.getloadavg()[0],
         "stderr_tail": lines[-1] if lines else "",
     }
+    if timed_out:
+        row["error"] = f"not finished: killed after {timeout_s:.0f} s (--timeout)"
+    return row
 
 
 def simulate(scenario: str, length_m: float, seed: int, folder: Path) -> dict[str, Any]:
@@ -102,14 +128,14 @@ def worker(mission: Path, mode: str, out_dir: Path, result: Path) -> None:
     )
 
 
-def run_one(mission: Path, mode: str, out_dir: Path) -> dict[str, Any]:
+def run_one(mission: Path, mode: str, out_dir: Path, timeout_s: float | None) -> dict[str, Any]:
     """One run in a child process; its worker result merged with the child's usage."""
     result = out_dir.with_suffix(".json")
     result.unlink(missing_ok=True)
     cmd = [sys.executable, __file__, "--worker", str(mission), mode, str(out_dir), str(result)]
-    usage = _child(cmd)
+    usage = _child(cmd, timeout_s)
     body = {} if not result.is_file() else json.loads(result.read_text())
-    if usage["returncode"] != 0 and "error" not in body:
+    if usage["returncode"] != 0 and "error" not in body and "error" not in usage:
         body["error"] = usage["stderr_tail"] or f"exit code {usage['returncode']}"
     return {**usage, **body}
 
@@ -153,8 +179,12 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     for r in rows:
         load = f"{r['loadavg_before']:.1f} → {r['loadavg_after']:.1f}"
         if "error" in r:
+            first_paragraph = (
+                r["error"].strip().split("\n\n")[0]
+            )  # GTSAM's advice follows a blank line
+            error = " ".join(first_paragraph.split()).replace("|", "/")
             lines.append(
-                f"| {r['length_m']:g} m | {r['mode']} | failed: {r['error']} | | | | "
+                f"| {r['length_m']:g} m | {r['mode']} | failed: {error} | | | | "
                 f"{r['wall_s']:.0f} s | {r['peak_rss_mib']:.0f} MiB | {load} |"
             )
             continue
@@ -181,8 +211,20 @@ def main() -> None:
         "--work", type=Path, default=None, help="keep missions and runs here (reused)"
     )
     parser.add_argument("--json", type=Path, default=None, help="write all rows as JSON here")
+    parser.add_argument(
+        "--timeout", type=float, default=None, help="kill a run after this many seconds (recorded)"
+    )
     parser.add_argument("--figure", type=Path, default=None, help="write the plot here (PNG)")
+    parser.add_argument(
+        "--table-from",
+        type=Path,
+        default=None,
+        help="only print the table of a --json file written before",
+    )
     args = parser.parse_args()
+    if args.table_from is not None:
+        print(markdown(json.loads(args.table_from.read_text())["runs"]))
+        return
     work = args.work or Path(tempfile.mkdtemp(prefix="pipeslam_scaling_"))
     rows: list[dict[str, Any]] = []
     sims: dict[str, Any] = {}
@@ -196,7 +238,7 @@ def main() -> None:
             row = {
                 "length_m": length,
                 "mode": mode,
-                **run_one(mission, mode, work / f"run-{length:g}m-{mode}"),
+                **run_one(mission, mode, work / f"run-{length:g}m-{mode}", args.timeout),
             }
             rows.append(row)
             sys.stderr.write(

@@ -140,22 +140,35 @@ def run_one(mission: Path, mode: str, out_dir: Path, timeout_s: float | None) ->
     return {**usage, **body}
 
 
-def plot(rows: list[dict[str, Any]], path: Path) -> None:
-    """Update time (median, p99) and peak memory against mission length, one line per mode."""
+def plot(rows: list[dict[str, Any]], path: Path, scenario: str) -> None:
+    """Update time (median, p99) and peak memory against mission length, one line per mode.
+
+    A failed or unfinished run has no update times; its peak memory (up to the
+    failure) is drawn as a cross.
+    """
     fig = Figure(figsize=(10, 4))
     ax_t, ax_m = fig.subplots(1, 2)
     for mode, colour in (("online", "tab:blue"), ("batch", "tab:orange")):
-        ok = sorted(
-            (r for r in rows if r["mode"] == mode and "error" not in r), key=lambda r: r["length_m"]
-        )
-        if not ok:
-            continue
-        L = [r["length_m"] for r in ok]
-        ax_t.plot(
-            L, [r["update_median_ms"] for r in ok], "o-", color=colour, label=f"{mode} median"
-        )
-        ax_t.plot(L, [r["update_p99_ms"] for r in ok], "s--", color=colour, label=f"{mode} p99")
-        ax_m.plot(L, [r["peak_rss_mib"] for r in ok], "o-", color=colour, label=mode)
+        mine = sorted((r for r in rows if r["mode"] == mode), key=lambda r: r["length_m"])
+        ok = [r for r in mine if "error" not in r]
+        failed = [r for r in mine if "error" in r]
+        if ok:
+            L = [r["length_m"] for r in ok]
+            ax_t.plot(
+                L, [r["update_median_ms"] for r in ok], "o-", color=colour, label=f"{mode} median"
+            )
+            ax_t.plot(L, [r["update_p99_ms"] for r in ok], "s--", color=colour, label=f"{mode} p99")
+            ax_m.plot(L, [r["peak_rss_mib"] for r in ok], "o-", color=colour, label=mode)
+        if failed:
+            ax_m.plot(
+                [r["length_m"] for r in failed],
+                [r["peak_rss_mib"] for r in failed],
+                "x",
+                color=colour,
+                ms=10,
+                mew=2,
+                label=f"{mode} failed / unfinished (peak so far)",
+            )
     for ax in (ax_t, ax_m):
         ax.set_xscale("log")
         ax.set_xlabel("mission length [m]")
@@ -164,7 +177,7 @@ def plot(rows: list[dict[str, Any]], path: Path) -> None:
     ax_t.set_ylabel("per-keyframe update [ms]")
     ax_t.set_yscale("log")
     ax_m.set_ylabel("peak resident memory [MiB]")
-    fig.suptitle("pipeslam run on the ring scenario by length (shared 2-core machine)")
+    fig.suptitle(f"pipeslam run on scenario {scenario!r} by length (shared 2-core machine)")
     fig.tight_layout()
     with atomic_path(path, suffix=".png") as tmp:
         fig.savefig(tmp, format="png", dpi=100)
@@ -223,7 +236,10 @@ def main() -> None:
     )
     args = parser.parse_args()
     if args.table_from is not None:
-        print(markdown(json.loads(args.table_from.read_text())["runs"]))
+        saved = json.loads(args.table_from.read_text())["runs"]
+        print(markdown(saved))
+        if args.figure is not None:
+            plot(saved, args.figure, args.scenario)
         return
     work = args.work or Path(tempfile.mkdtemp(prefix="pipeslam_scaling_"))
     rows: list[dict[str, Any]] = []
@@ -247,7 +263,7 @@ def main() -> None:
             if args.json is not None:  # after every run: a long study keeps what it measured
                 write_json(args.json, {"machine": _machine(), "simulate": sims, "runs": rows})
             if args.figure is not None:
-                plot(rows, args.figure)
+                plot(rows, args.figure, args.scenario)
     print(markdown(rows))
 
 

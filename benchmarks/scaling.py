@@ -100,6 +100,7 @@ def worker(mission: Path, mode: str, out_dir: Path, result: Path) -> None:
     """In a child process: one ``pipeslam run``, its keyframe timings written to ``result``."""
     import resource
 
+    import pipeslam
     from pipeslam.pipeline import resolve_config, run_mission
 
     start = time.perf_counter()
@@ -124,6 +125,7 @@ def worker(mission: Path, mode: str, out_dir: Path, result: Path) -> None:
             "estimate_s": float(products.runtime_s),
             "run_s": time.perf_counter() - start,
             "self_peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+            "pipeslam_source": str(Path(pipeslam.__file__).parent),  # which code ran (PYTHONPATH)
         },
     )
 
@@ -236,7 +238,7 @@ def main() -> None:
     )
     args = parser.parse_args()
     if args.table_from is not None:
-        saved = json.loads(args.table_from.read_text())["runs"]
+        saved = [row for f in args.table_from for row in json.loads(f.read_text())["runs"]]
         print(markdown(saved))
         if args.figure is not None:
             plot(saved, args.figure, args.scenario)
@@ -261,7 +263,10 @@ def main() -> None:
                 f"{length:g} m {mode}: {row.get('error') or 'ok'} in {row['wall_s']:.0f} s\n"
             )
             if args.json is not None:  # after every run: a long study keeps what it measured
-                write_json(args.json, {"machine": _machine(), "simulate": sims, "runs": rows})
+                write_json(
+                    args.json,
+                    {"label": args.label, "machine": _machine(), "simulate": sims, "runs": rows},
+                )
             if args.figure is not None:
                 plot(rows, args.figure, args.scenario)
     print(markdown(rows))

@@ -14,8 +14,8 @@ median and 99th percentile, the estimate's runtime, the whole run's wall
 time and the child's peak resident memory (``ru_maxrss`` from ``wait4``).
 A run that fails is recorded with its error line, not hidden; one that runs
 longer than ``--timeout`` seconds is killed and recorded as not finished,
-with its peak memory up to then (``VmHWM``).  ``--table-from FILE`` reprints
-the table of an earlier ``--json`` file.
+with its peak memory up to then (``VmHWM``).  ``--table-from FILE...`` reprints
+the table (and ``--figure``) of earlier ``--json`` files.
 
 Wall times on a shared machine are inflated by other processes; the load
 average is recorded before and after each run.
@@ -233,8 +233,12 @@ def main() -> None:
     parser.add_argument(
         "--table-from",
         type=Path,
+        nargs="+",
         default=None,
-        help="only print the table of a --json file written before",
+        help="only print the table (and --figure) of earlier --json files, their runs in order",
+    )
+    parser.add_argument(
+        "--label", default="", help="a note stored in the JSON (e.g. the commit run)"
     )
     args = parser.parse_args()
     if args.table_from is not None:

@@ -217,7 +217,10 @@ class EstimatorConfig(_Section):
     )
     encoder_kernel: Literal["none", "huber", "cauchy"] = "cauchy"
     icp_information_scale: float = Field(
-        0.5, gt=0.0, le=1.0, description="share of the ICP information used (the wall is also in the axis factors)"
+        0.5, gt=0.0, le=1.0, description="share of the front end's ICP information trusted"
+    )
+    icp_cylinder_blind_only: bool = Field(
+        True, description="where the axis is fitted, keep only the ICP's axial and roll information (no double count)"
     )
     axis_window_m: tuple[float, float] = Field(
         (0.0, 1.5), description="LiDAR: axial range ahead of the base whose wall points fit the local axis"

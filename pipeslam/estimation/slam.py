@@ -44,6 +44,7 @@ from pipeslam.factors.axis_line import make_axis_line_factor
 from pipeslam.factors.continuity import make_bend_factor, make_joint_factor
 from pipeslam.factors.cylinder import make_axis_gauge_factor
 from pipeslam.factors.icp import make_icp_factor
+from pipeslam.factors.icp_blind import cylinder_blind_information
 from pipeslam.factors.imu import make_attitude_factor, make_gyro_factor
 from pipeslam.factors.keys import A, R, S, X
 from pipeslam.factors.ring import ring_point_sigmas
@@ -354,7 +355,14 @@ class PipeSlam:
         except PipeslamError as err:
             log.debug("keyframe %d: no ICP factor (%s)", k, err)
             return T_init
-        factors.add(make_icp_factor(X(k - 1), X(k), reg.T_target_source, reg.information * self._est.icp_information_scale))
+        information = reg.information * self._est.icp_information_scale
+        if self._est.icp_cylinder_blind_only and self._last_fit is not None:
+            # the last fit's axis (base k-1) carried into base k: the cylinder already gives the rest
+            T_k_prev = invert(reg.T_target_source)
+            d_k = T_k_prev[:3, :3] @ self._last_fit.direction
+            p_k = transform_points(T_k_prev, self._last_fit.point[None, :])[0]
+            information = cylinder_blind_information(information, d_k, p_k)
+        factors.add(make_icp_factor(X(k - 1), X(k), reg.T_target_source, information))
         self._icp_eigenvalues = reg.eigenvalues
         return self._smoother.current().atPose3(X(k - 1)).matrix() @ reg.T_target_source
 

@@ -12,6 +12,13 @@ whose outward points fill at least ``joint_min_width_deg`` of the clock (in
 30° sectors) and that lie inside the survey (half a profile step from its
 ends) are joints.  Depth is the median deviation of the outward points (m,
 negative = outward), chainage the middle of the run.
+
+:func:`joint_geometry` adds how the pipe continues across each joint: lines
+fitted to the slice centres (centreline point + the slice's first harmonic)
+within ``window_m`` before and after it give the axis step (offset, ⟂ the
+axis, m, and its clock direction: where the downstream piece sits) and the
+angle between the two axes (deflection, deg, and the clock direction the
+downstream axis turns to).
 """
 
 from __future__ import annotations
@@ -23,9 +30,11 @@ from numpy.typing import NDArray
 from scipy.ndimage import label
 
 from pipeslam.analysis.anomalies import Anomaly
+from pipeslam.analysis.centerline import Centerline
+from pipeslam.analysis.deviation import SliceSections
 from pipeslam.config import AnalysisConfig
 
-__all__ = ["detect_joints"]
+__all__ = ["detect_joints", "joint_geometry"]
 
 FloatArray = NDArray[np.floating[Any]]
 
@@ -87,3 +96,69 @@ def detect_joints(
             )
         )
     return joints
+
+
+def _clock_of(v: FloatArray, up: FloatArray, right: FloatArray) -> float:
+    return float(np.degrees(np.arctan2(v @ right, v @ up)) % 360.0)
+
+
+def joint_geometry(
+    joints: list[Anomaly],
+    sections: SliceSections,
+    cl: Centerline,
+    window_m: float = 0.6,
+    gap_m: float = 0.06,
+) -> list[Anomaly]:
+    """The joints with ``offset_m``, ``offset_clock_deg``, ``deflection_deg``, ``deflection_clock_deg``
+    in their details (see module docstring); a joint without 3 slices on each side is returned as is."""
+    c = sections.fit.coeffs
+    good = np.isfinite(c[:, 0])
+    s = sections.chainage_m[good]
+    k = np.clip(np.searchsorted(cl.chainage_m, s), 0, len(cl.chainage_m) - 1)
+    centres = cl.point_at(s) + c[good, 1:2] * cl.up[k] + c[good, 2:3] * cl.right[k]
+    out: list[Anomaly] = []
+    for j in joints:
+        sides = []
+        for lo, hi in (
+            (j.chainage_m - window_m, j.chainage_m - gap_m),
+            (j.chainage_m + gap_m, j.chainage_m + window_m),
+        ):
+            sel = (s >= lo) & (s <= hi)
+            if np.count_nonzero(sel) < 3:
+                break
+            A = np.stack([np.ones(np.count_nonzero(sel)), s[sel] - j.chainage_m], axis=1)
+            coef, *_ = np.linalg.lstsq(
+                A, centres[sel], rcond=None
+            )  # rows: point at the joint, direction
+            sides.append(coef)
+        if len(sides) < 2:
+            out.append(j)
+            continue
+        m = int(np.clip(np.searchsorted(cl.chainage_m, j.chainage_m), 0, len(cl.chainage_m) - 1))
+        t, up, right = cl.tangent[m], cl.up[m], cl.right[m]
+        step = sides[1][0] - sides[0][0]
+        step -= (step @ t) * t
+        d0, d1 = (sd[1] / np.linalg.norm(sd[1]) for sd in sides)
+        turn = d1 - d0
+        turn -= (turn @ t) * t
+        details = {
+            **j.details,
+            "offset_m": float(np.linalg.norm(step)),
+            "offset_clock_deg": _clock_of(step, up, right),
+            "deflection_deg": float(np.degrees(np.arccos(np.clip(d0 @ d1, -1.0, 1.0)))),
+            "deflection_clock_deg": _clock_of(turn, up, right),
+        }
+        out.append(
+            Anomaly(
+                j.kind,
+                j.chainage_m,
+                j.clock_deg,
+                j.depth_m,
+                j.length_m,
+                j.width_deg,
+                j.start_m,
+                j.end_m,
+                details,
+            )
+        )
+    return out

@@ -45,7 +45,7 @@ from pipeslam.analysis.deviation import (
     wall_grid,
 )
 from pipeslam.analysis.ends import open_end
-from pipeslam.analysis.joints import detect_joints
+from pipeslam.analysis.joints import detect_joints, joint_geometry
 from pipeslam.analysis.profile import Profile, compute_profile
 from pipeslam.analysis.segments import Segment, build_segments, mission_diameter
 from pipeslam.config import AnalysisConfig, PipeslamConfig
@@ -180,7 +180,8 @@ def analyze(products: RunProducts, config: PipeslamConfig) -> PipeAnalysis:
         wc.chainage_m, wc.clock_deg, deviation, passes.point_sigma, grid.surveyed_span(), cfg
     )
     openings = [(a.start_m, a.end_m) for a in wall if a.kind == "junction"]
-    wall += [jt for jt in joints if not any(lo <= jt.chainage_m <= hi for lo, hi in openings)]
+    joints = [jt for jt in joints if not any(lo <= jt.chainage_m <= hi for lo, hi in openings)]
+    wall += joint_geometry(joints, sections, cl)
     if products.point_pose_index is not None and not any(a.kind == "end" for a in wall):
         s_pose = project_points(cl, products.trajectory.positions).chainage_m
         end = open_end(grid, wc.chainage_m, products.point_pose_index, s_pose, cfg.end_min_travel_m)

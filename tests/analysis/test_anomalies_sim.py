@@ -123,3 +123,20 @@ def test_sim_elbow_junction_and_obstacle(pirate):
     assert abs(_wrap(inward[0].clock_deg - obstacle["clock_deg"])) <= 20.0
     assert inward[0].depth_m == pytest.approx(obstacle["depth_m"], abs=0.002)
     assert {a.kind for a in analysis.anomalies} <= {"bend", "junction", "obstacle", "dent"}
+
+
+def test_sim_joint_deflections_and_offsets(sewer):
+    """Axis geometry across joints: typical errors are small (the two joints of the oval piece
+    lose their 1° deflection - a known gap), so the test pins the medians over all joints."""
+    truth, analysis = sewer
+    found = {round(a.chainage_m, 1): a for a in analysis.anomalies if a.kind == "joint_gap"}
+    pairs = [
+        (t, found[round(t["chainage_m"], 1)])
+        for t in truth["anomalies"]
+        if t["kind"] == "joint_gap"
+    ]
+    assert len(pairs) >= 8
+    deflection_error = [abs(a.details["deflection_deg"] - t["deflection_deg"]) for t, a in pairs]
+    offset_error = [abs(a.details["offset_m"] - t["offset_m"]) for t, a in pairs]
+    assert np.median(deflection_error) < 0.2
+    assert np.median(offset_error) < 0.0015

@@ -18,7 +18,8 @@ and for each keyframe that closes:
    relative pose, giving ``T_prev_curr`` and its 6×6 information; the Tukey
    kernel is ``frontend.lidar.robust_kernel_m`` for the first registration and
    then ``min(robust_kernel_m, 4.685 σ̂)`` with σ̂ the previous registration's
-   residual scale (a kernel many σ wide lets ICP slide along the pipe),
+   robust residual scale (1.4826 · MAD over all its correspondences; the
+   kernel-weighted σ would shrink the kernel keyframe after keyframe),
 7. add the keyframe to the local map at that relative pose.
 
 ``poses_at(t_ns: (K,) int64) -> (K, 4, 4)`` returns the predicted
@@ -47,7 +48,8 @@ from pipeslam.frontend.local_fit import (
     predicted_radial_sigma,
     radial_normals,
 )
-from pipeslam.frontend.registration import LocalMap, Registration, register
+from pipeslam.frontend.local_map import LocalMap, estimate_normals, first_per_voxel
+from pipeslam.frontend.registration import Registration, register
 from pipeslam.geometry import invert, transform_points
 from pipeslam.types import LidarScan
 
@@ -56,6 +58,7 @@ __all__ = ["LidarFrontend", "LidarKeyframe", "run_lidar_frontend"]
 FloatArray = NDArray[np.float64]
 log = logging.getLogger(__name__)
 _TUKEY_95 = 4.685  # Tukey biweight constant for 95 % efficiency, in residual sigmas
+_SNAP_DEG = 25.0  # off-wall normals this close to the axis or to radial are snapped to it
 
 
 @dataclass(slots=True)
@@ -101,7 +104,9 @@ class LidarFrontend:
             time_s=self.cfg.keyframe_time_s,
         )
         self._local_map = LocalMap(
-            voxel_m=self.cfg.local_map_voxel_m, max_keyframes=self.cfg.local_map_keyframes
+            voxel_m=self.cfg.local_map_voxel_m,
+            max_keyframes=self.cfg.local_map_keyframes,
+            normal_radius_m=self.cfg.normal_radius_m,
         )
         self._last: LidarKeyframe | None = None
         self._kernel_m = self.cfg.robust_kernel_m
@@ -181,31 +186,55 @@ class LidarFrontend:
             fit=fit,
             T_odom_base=agg.T_odom_base,
         )
-        self._register(keyframe)
+        self._register(keyframe, _one_per_voxel(agg.points_base, inverse, len(points), agg.t_ns))
         self._last = keyframe
         return keyframe
 
-    def _register(self, keyframe: LidarKeyframe) -> None:
+    def _register(self, keyframe: LidarKeyframe, picked: FloatArray) -> None:
         cfg = self.cfg
-        source = keyframe.points_base[keyframe.registration_mask]
+        use = keyframe.registration_mask
+        points = picked[use]
+        normals = self._map_normals(keyframe, points, use)
+        fit = keyframe.fit
+        cylinder = (
+            None
+            if fit is None
+            else np.concatenate([fit.point_base, fit.direction_base, [fit.radius_m]])
+        )
+        on_wall = keyframe.wall_mask[use]
         if self._last is None:
-            self._local_map.add_keyframe(source)
+            self._local_map.add_keyframe(
+                points, normals_new=normals, cylinder=cylinder, on_cylinder=on_wall
+            )
             return
         T_pred = invert(self._last.T_odom_base) @ keyframe.T_odom_base
         T_prev_curr = T_pred
+        local = self._local_map
+        known = np.any(local.normals != 0.0, axis=1)
+        source, n_wall = self._thin_source(keyframe, points, use)
         try:
             keyframe.registration = register(
                 source,
-                self._local_map.points,
+                local.points[known],
                 T_pred,
+                normals_target=local.normals[known],
+                cylinder_index=local.cylinder_index[known],
+                cylinders=local.cylinders,
+                labels_source=np.concatenate(
+                    [np.zeros(n_wall, int), np.ones(len(source) - n_wall, int)]
+                ),
+                labels_target=(local.cylinder_index[known] < 0).astype(int),
                 max_correspondence_m=cfg.max_correspondence_m,
                 robust_kernel_m=self._kernel_m,
                 max_iterations=cfg.max_iterations,
                 normal_radius_m=cfg.normal_radius_m,
+                patch_m=cfg.information_patch_m,
+                prior_sigma_m=cfg.icp_prior_sigma_m,
+                prior_sigma_rad=np.radians(cfg.icp_prior_sigma_deg),
             )
             T_prev_curr = keyframe.registration.T_target_source
             self._kernel_m = min(
-                cfg.robust_kernel_m, _TUKEY_95 * keyframe.registration.residual_sigma_m
+                cfg.robust_kernel_m, _TUKEY_95 * keyframe.registration.residual_mad_m
             )
         except EstimationError as err:
             log.warning(
@@ -213,7 +242,98 @@ class LidarFrontend:
                 keyframe.t_ns,
                 err,
             )
-        self._local_map.add_keyframe(source, T_prev_curr)
+        local.add_keyframe(points, T_prev_curr, normals, cylinder=cylinder, on_cylinder=on_wall)
+
+    def _map_normals(
+        self, keyframe: LidarKeyframe, points: FloatArray, use: NDArray[np.bool_]
+    ) -> FloatArray:
+        """Normals (K, 3) of the registration points ``use``: radial on the fitted wall, PCA elsewhere.
+
+        The fitted cylinder's radial direction is the wall's exact normal (a
+        PCA normal tilted by noise fakes information along a straight pipe's
+        axis); off-wall surface (a joint gap, a bend, an opening) gets the PCA
+        normal over ``normal_radius_m`` among all registration points, zero
+        where ill-posed.
+        """
+        fit = keyframe.fit
+        on_wall = keyframe.wall_mask[use] if fit is not None else np.zeros(len(points), bool)
+        normals = np.zeros_like(points)
+        if fit is not None:
+            normals[on_wall] = radial_normals(points[on_wall], fit.point_base, fit.direction_base)
+        if not on_wall.all():
+            pca, valid = estimate_normals(
+                points[~on_wall], self.cfg.normal_radius_m, min_spread=0.0, max_thickness=0.25
+            )
+            if fit is not None:
+                pca = _snap_to_pipe(pca, points[~on_wall], fit)
+            normals[~on_wall] = np.where(valid[:, None], pca, 0.0)
+        return normals
+
+    def _thin_source(
+        self, keyframe: LidarKeyframe, points: FloatArray, use: NDArray[np.bool_]
+    ) -> tuple[FloatArray, int]:
+        """The points registered, fitted wall first (and how many), then all off-wall surface.
+
+        One random fitted-wall point is kept per ``source_voxel_m`` (a
+        keyframe without a fit has no fitted wall: all its points are "other").
+
+        The wall's points are many and say the same thing (the cylinder's
+        position and direction).  One point per voxel, drawn at random (seeded
+        by the keyframe time), stays on the wall with its noise as it is: a
+        voxel's centroid lies inside a curved wall, and a rule such as "the
+        first in key order" picks, on the top wall, the points that noise
+        pushed inwards and on the bottom wall those pushed outwards, which
+        shifts the registration by millimetres.
+        """
+        on_wall = (
+            keyframe.wall_mask[use] if keyframe.fit is not None else np.zeros(len(points), bool)
+        )
+        wall = points[on_wall]
+        wall = wall[np.random.default_rng(keyframe.t_ns).permutation(len(wall))]
+        wall = wall[first_per_voxel(wall, self.cfg.source_voxel_m)]
+        return np.vstack([wall, points[~on_wall]]), len(wall)
+
+
+def _one_per_voxel(
+    points: FloatArray, inverse: NDArray[np.int64], n_voxels: int, seed: int
+) -> FloatArray:
+    """One measured point per voxel (n_voxels, 3), drawn at random (seeded), in voxel order.
+
+    Registration uses these rather than the voxel centroids: where a voxel
+    straddles an edge (a joint's face and the gap bottom, the rim of an
+    opening) its centroid sits between the two surfaces, by an amount set by
+    where the keyframe's voxel grid happens to cut the edge; two keyframes
+    cut it differently, and on a jointed pipe that alone shifted the axial
+    registration by 2 mm.
+    """
+    order = np.random.default_rng(seed).permutation(len(points))
+    _, first = np.unique(inverse[order], return_index=True)
+    if len(first) != n_voxels:
+        raise EstimationError(f"voxel index covers {len(first)} of {n_voxels} voxels")
+    return points[order[first]]
+
+
+def _snap_to_pipe(normals: FloatArray, points: FloatArray, fit: LocalPipeFit) -> FloatArray:
+    """PCA normals (K, 3) within ``_SNAP_DEG`` of the pipe axis or of radial, replaced by that direction.
+
+    A joint's gap, a flange or a step is bounded by faces across the axis and
+    by walls around it, a few centimetres each: PCA over ``normal_radius_m``
+    mixes them, by a share that changes with the viewpoint, and the tilted
+    normal biases the axial registration by millimetres.  The faces' true
+    normals are axial and radial; other surfaces (a bend, an opening) keep
+    their PCA normal.
+    """
+    d = fit.direction_base
+    along = normals @ d
+    radial = radial_normals(points, fit.point_base, d)
+    out = normals.copy()
+    axial = np.abs(along) >= np.cos(np.radians(_SNAP_DEG))
+    out[axial] = np.sign(along[axial])[:, None] * d
+    across = np.abs(along) <= np.sin(np.radians(_SNAP_DEG))
+    out[across] = (
+        np.sign(np.einsum("ij,ij->i", normals[across], radial[across]))[:, None] * radial[across]
+    )
+    return out
 
 
 def run_lidar_frontend(

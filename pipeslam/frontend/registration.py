@@ -18,10 +18,30 @@ residual is ``r_i = n_iᵀ (T p_i − q_i)`` and, for a right perturbation
 
     J_i = n_iᵀ R [−[p_i]×, I] = [p_i × a_i, a_i],   a_i = Rᵀ n_i.
 
-With the Tukey weights ``w_i`` of the final iteration, ``H = Σ w_i J_iᵀ J_i``,
-``σ̂² = Σ w_i r_i² / (Σ w_i − 6)`` and the information is ``H / σ̂²``.
-Nothing is clipped: a straight pipe gives near-zero eigenvalues along its
-axis and about it, and the factor graph receives them as they are.
+With the Tukey weights ``w_i`` of the final iteration, ``H = Σ w_i J_iᵀ J_i``.
+The textbook information ``H / σ̂²`` assumes independent residuals; they are
+not: source points that meet the same noisy target points, or the same
+target normal estimated from one neighbourhood, share its error, and the
+wall's small real deviations from the model are shared by whole patches.
+On the lab mission this made ``H / σ̂²`` claim 13–17 times too little error
+(NEES ≈ 600).  The covariance is therefore the cluster-robust ("sandwich")
+estimate of the Gauss–Newton solution ``δ = −H⁻¹ Σ w_i J_iᵀ ε_i``: with the
+target space cut into cubes of ``patch_m`` (patches ``g``, ``G`` of them),
+each patch's score ``s_g = Σ_{i∈g} w_i J_iᵀ r_i`` and
+``M = G/(G−1) · Σ_g s_g s_gᵀ``,
+
+    Cov(δ) = H⁻¹ M H⁻¹,     information = H M⁻¹ H.
+
+Errors correlated within a patch count once per patch, not once per point;
+for independent residuals ``M → σ² H`` and the textbook ``H / σ²`` returns.
+Honest normals matter as much: a normal tilted by noise gives a straight
+pipe's wall a spurious axial component, i.e. information along the axis the
+wall does not hold.  :class:`LocalMap` therefore takes the normals of each
+keyframe once, when it enters the map (the front end gives exact radial
+normals of the keyframe's cylinder fit on wall points and PCA normals over
+``normal_radius_m`` elsewhere).  Nothing is clipped: a straight pipe gives
+near-zero eigenvalues along its axis and about it, and the factor graph
+receives them as they are.
 """
 
 from __future__ import annotations
@@ -30,17 +50,25 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import open3d as o3d
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from pipeslam.errors import EstimationError, InputError
 from pipeslam.frontend.lidar_preprocess import voxel_downsample
-from pipeslam.geometry import invert, transform_points
+from pipeslam.frontend.local_map import LocalMap, estimate_normals
+from pipeslam.geometry import so3_exp, so3_log, transform_points
 
-__all__ = ["LocalMap", "Registration", "estimate_normals", "register", "register_coarse_to_fine"]
+__all__ = [
+    "LocalMap",
+    "Registration",
+    "estimate_normals",
+    "register",
+    "register_coarse_to_fine",
+    "voxel_downsample",
+]
 
 FloatArray = NDArray[np.float64]
+_TUKEY_95 = 4.685  # Tukey biweight constant for 95 % efficiency, in residual sigmas
 
 
 @dataclass(frozen=True, slots=True)
@@ -54,7 +82,10 @@ class Registration:
     point-to-plane RMS of the correspondences; ``fitness`` the share of source
     points with a correspondence; ``converged`` whether one more Gauss-Newton
     step would lower the cost by less than one unit of χ² (Newton decrement
-    ``gᵀ H⁻¹ g / σ̂² < 1``).
+    ``gᵀ (H + P)⁻¹ g / σ̂² < 1``, ``P`` the solve's prior); ``n_patches`` the independent patches the
+    information was counted over; ``residual_mad_m`` the robust residual
+    scale ``1.4826 · median |r_i|`` over all correspondences, free of the
+    kernel (``residual_sigma_m`` is weighted by it, and shrinks with it).
     """
 
     T_target_source: FloatArray
@@ -66,6 +97,8 @@ class Registration:
     fitness: float
     converged: bool
     residual_sigma_m: float
+    n_patches: int = 0
+    residual_mad_m: float = 0.0
 
 
 def _check_points(points: NDArray, name: str) -> FloatArray:
@@ -73,38 +106,6 @@ def _check_points(points: NDArray, name: str) -> FloatArray:
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise InputError(f"{name}: expected shape (N, 3), got {arr.shape}")
     return arr
-
-
-def estimate_normals(
-    points: NDArray,
-    radius_m: float,
-    max_nn: int = 30,
-    *,
-    min_neighbors: int = 8,
-    min_spread: float = 0.1,
-) -> tuple[FloatArray, NDArray[np.bool_]]:
-    """Unit surface normals (N, 3) from the covariance of up to ``max_nn`` neighbours within ``radius_m``.
-
-    The normal is the eigenvector of the smallest eigenvalue ``λ₃`` of the
-    neighbourhood covariance (``λ₁ ≥ λ₂ ≥ λ₃``).  ``valid`` (N,) is False where
-    the normal is ill-posed: fewer than ``min_neighbors`` neighbours, or a
-    line-like neighbourhood (``λ₂ < min_spread · λ₁``, as on the sparse far wall
-    of a pipe, where the fitted plane may tilt by tens of degrees).  Such
-    normals would add information along the pipe's axis that the wall does
-    not hold, so :func:`register` leaves those target points out.
-    """
-    points = _check_points(points, "points")
-    dist, idx = cKDTree(points).query(points, k=max_nn, distance_upper_bound=radius_m)
-    found = np.isfinite(dist)
-    count = found.sum(axis=1)
-    weight = found[..., None].astype(float)
-    neighbours = points[np.where(found, idx, 0)]
-    mean = (neighbours * weight).sum(axis=1) / np.maximum(count, 1)[:, None]
-    centred = (neighbours - mean[:, None]) * weight
-    cov = np.einsum("nki,nkj->nij", centred, centred) / np.maximum(count, 1)[:, None, None]
-    eigenvalues, eigenvectors = np.linalg.eigh(cov)  # ascending: λ₃, λ₂, λ₁
-    valid = (count >= min_neighbors) & (eigenvalues[:, 1] >= min_spread * eigenvalues[:, 2])
-    return eigenvectors[:, :, 0], valid
 
 
 def register(
@@ -117,6 +118,13 @@ def register(
     robust_kernel_m: float,
     max_iterations: int,
     normal_radius_m: float | None = None,
+    patch_m: float | None = None,
+    prior_sigma_m: float = 1.0,
+    prior_sigma_rad: float = 1.0,
+    cylinder_index: NDArray | None = None,
+    cylinders: NDArray | None = None,
+    labels_source: NDArray | None = None,
+    labels_target: NDArray | None = None,
 ) -> Registration:
     """Align ``points_source`` to ``points_target`` by robust point-to-plane ICP.
 
@@ -132,6 +140,28 @@ def register(
         whose normal is ill-posed are left out (:func:`estimate_normals`).
     max_correspondence_m, robust_kernel_m, max_iterations
         Nearest-neighbour gate, Tukey kernel width, iteration cap.
+    patch_m : float, optional
+        Edge of the target-space cubes whose residuals are taken as one
+        correlated cluster in the information (default ``2 · normal_radius``).
+    prior_sigma_m, prior_sigma_rad : float
+        1σ of the prior towards ``T_target_source_init`` that keeps the solve
+        well-posed in unobserved directions (see :func:`_gauss_newton`); it is
+        not part of the reported information.
+    cylinder_index : array-like of int, shape (M,), optional
+        For each target point the row of ``cylinders`` whose surface it lies
+        on, −1 for none.  A correspondence with a cylinder point is measured
+        from the cylinder itself (point-to-cylinder: the residual is the
+        source point's radial distance ``ρ − R`` and ``n`` its own radial
+        direction), not from the tangent plane at the target point: that plane
+        tilts against the cylinder by the angle between the two points about
+        the axis, which fakes information about the axis.
+    cylinders : array-like, shape (K, 7), optional
+        Rows ``[point_xyz, unit_direction_xyz, radius]`` in the target frame.
+    labels_source, labels_target : array-like of int, shape (N,) and (M,), optional
+        Surface classes (e.g. fitted wall / other surface): a source point is
+        matched only to target points of its own class.  At an edge (a wall
+        point beside a joint's face) the nearest point of another surface
+        gives a residual that is not zero at the true pose.
 
     Returns
     -------
@@ -145,8 +175,8 @@ def register(
     T_init = np.asarray(T_target_source_init, dtype=float)
     if T_init.shape != (4, 4):
         raise InputError(f"T_target_source_init: expected shape (4, 4), got {T_init.shape}")
+    radius = normal_radius_m or 2.0 * max_correspondence_m
     if normals_target is None:
-        radius = normal_radius_m or 2.0 * max_correspondence_m
         normals, valid = estimate_normals(tgt, radius)
         if valid.sum() < 7:
             raise EstimationError(
@@ -154,6 +184,8 @@ def register(
                 f"well-posed normal within {radius} m"
             )
         tgt, normals = tgt[valid], normals[valid]
+        if cylinder_index is not None and np.shape(cylinder_index) == valid.shape:
+            cylinder_index = np.asarray(cylinder_index)[valid]
     else:
         normals = _check_points(normals_target, "normals_target")
         if normals.shape != tgt.shape:
@@ -162,67 +194,267 @@ def register(
         raise EstimationError(
             f"registration needs at least 7 points, got {len(src)} source / {len(tgt)} target"
         )
+    surfaces = _Surfaces.check(cylinder_index, cylinders, len(tgt))
 
-    source_pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(src))
-    target_pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(tgt))
-    target_pcd.normals = o3d.utility.Vector3dVector(normals)
-    reg = o3d.pipelines.registration
-    result = reg.registration_icp(
-        source_pcd,
-        target_pcd,
-        max_correspondence_m,
-        T_init,
-        reg.TransformationEstimationPointToPlane(reg.TukeyLoss(k=robust_kernel_m)),
-        reg.ICPConvergenceCriteria(
-            relative_fitness=1e-9, relative_rmse=1e-9, max_iteration=max_iterations
-        ),
+    sigmas = np.concatenate(
+        [np.repeat([prior_sigma_rad, prior_sigma_m], 3), np.ones(len(surfaces.cylinders))]
     )
-    T = np.array(result.transformation)
-    return _information(src, tgt, normals, T, cKDTree(tgt), max_correspondence_m, robust_kernel_m)
+    prior = (robust_kernel_m / _TUKEY_95) ** 2 / sigmas**2  # radius offsets: 1 m
+    lab_src = _check_labels(labels_source, len(src), "labels_source")
+    lab_tgt = _check_labels(labels_target, len(points_target), "labels_target")
+    if normals_target is None:
+        lab_tgt = lab_tgt[valid]
+    target = _Target.build(tgt, normals, surfaces, lab_tgt)
+    T, dR = _gauss_newton(
+        src, lab_src, target, T_init, prior, max_correspondence_m, robust_kernel_m, max_iterations
+    )
+    matches = _correspondences(src, lab_src, target, T, max_correspondence_m)
+    return _information(matches, T, dR, len(src), robust_kernel_m, patch_m or 2.0 * radius, prior)
+
+
+@dataclass(frozen=True, slots=True)
+class _Surfaces:
+    """Target points on cylinders: ``index`` (M,) row of ``cylinders`` (K, 7) or −1."""
+
+    index: NDArray[np.int64]
+    cylinders: FloatArray
+
+    @staticmethod
+    def check(index: NDArray | None, cylinders: NDArray | None, n_target: int) -> _Surfaces:
+        if index is None or cylinders is None:
+            return _Surfaces(np.full(n_target, -1, dtype=np.int64), np.zeros((0, 7)))
+        idx = np.asarray(index, dtype=np.int64)
+        cyl = np.asarray(cylinders, dtype=float)
+        if idx.shape != (n_target,):
+            raise InputError(f"cylinder_index: expected shape ({n_target},), got {idx.shape}")
+        if cyl.ndim != 2 or cyl.shape[1] != 7:
+            raise InputError(f"cylinders: expected shape (K, 7), got {cyl.shape}")
+        if idx.size and (idx.max() >= len(cyl) or idx.min() < -1):
+            raise InputError(f"cylinder_index: values must lie in [-1, {len(cyl) - 1}]")
+        return _Surfaces(idx, cyl)
+
+
+@dataclass(frozen=True, slots=True)
+class _Target:
+    """Target points, normals, cylinders, and one KD-tree per label (with the rows it holds)."""
+
+    points: FloatArray
+    normals: FloatArray
+    surfaces: _Surfaces
+    trees: dict[int, tuple[cKDTree, NDArray[np.int64]]]
+
+    @staticmethod
+    def build(
+        points: FloatArray, normals: FloatArray, surfaces: _Surfaces, labels: NDArray[np.int64]
+    ) -> _Target:
+        trees = {}
+        for label in np.unique(labels):
+            rows = np.flatnonzero(labels == label)
+            trees[int(label)] = (cKDTree(points[rows]), rows)
+        return _Target(points, normals, surfaces, trees)
+
+
+def _check_labels(labels: NDArray | None, n: int, name: str) -> NDArray[np.int64]:
+    if labels is None:
+        return np.zeros(n, dtype=np.int64)
+    out = np.asarray(labels, dtype=np.int64)
+    if out.shape != (n,):
+        raise InputError(f"{name}: expected shape ({n},), got {out.shape}")
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class _Matches:
+    """Correspondences: source ``p`` (K, 3), target point ``q`` and normal ``n`` (K, 3), ``cylinder`` (K,)."""
+
+    p: FloatArray
+    q: FloatArray
+    n: FloatArray
+    cylinder: NDArray[np.int64]
+
+
+def _correspondences(
+    src: FloatArray,
+    labels: NDArray[np.int64],
+    target: _Target,
+    T: FloatArray,
+    max_correspondence_m: float,
+) -> _Matches:
+    """Source points with their target point and normal within the gate.
+
+    The target point and normal are the nearest target point's, or for a
+    point on a cylinder the moved source point's projection on that cylinder
+    (at its fitted radius) and its radial direction.
+    """
+    moved = transform_points(T, src)
+    idx = np.full(len(src), -1)
+    for label, (tree, rows) in target.trees.items():
+        mine = np.flatnonzero(labels == label)
+        dist, near = tree.query(moved[mine], distance_upper_bound=max_correspondence_m)
+        ok = np.isfinite(dist)
+        idx[mine[ok]] = rows[near[ok]]
+    found = idx >= 0
+    if found.sum() < 7:
+        raise EstimationError(
+            f"registration: only {int(found.sum())} correspondences within "
+            f"{max_correspondence_m} m, cannot estimate 6 degrees of freedom"
+        )
+    idx = idx[found]
+    q, n = target.points[idx], target.normals[idx]
+    cyl = target.surfaces.index[idx]
+    on = cyl >= 0
+    if on.any():
+        c = target.surfaces.cylinders[cyl[on]]
+        rel = moved[found][on] - c[:, :3]
+        axial = np.einsum("ij,ij->i", rel, c[:, 3:6])
+        radial = rel - axial[:, None] * c[:, 3:6]
+        radial /= np.maximum(np.linalg.norm(radial, axis=1, keepdims=True), 1e-12)
+        q, n = q.copy(), n.copy()
+        q[on] = c[:, :3] + axial[:, None] * c[:, 3:6] + c[:, 6:7] * radial
+        n[on] = radial
+    return _Matches(src[found], q, n, cyl)
+
+
+def _normal_equations(
+    m: _Matches, T: FloatArray, dR: FloatArray, robust_kernel_m: float
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Residuals r, Tukey weights w, Jacobian J (K, 6 + C), ``H = JᵀWJ`` and ``g = JᵀWr``.
+
+    Parameters: the pose perturbation ``δ`` (6) and the radius offsets ``dR``
+    (C,) of the target cylinders; ``r_i = n_iᵀ (T p_i − q_i) − dR_c`` for a
+    point on cylinder ``c``, whose Jacobian column is −1.
+    """
+    on = m.cylinder >= 0
+    r = np.einsum("ij,ij->i", m.n, transform_points(T, m.p) - m.q)
+    r[on] -= dR[m.cylinder[on]]
+    w = np.clip(1.0 - (r / robust_kernel_m) ** 2, 0.0, None) ** 2
+    a = m.n @ T[:3, :3]  # rows a_i = Rᵀ n_i
+    E = np.zeros((len(r), len(dR)))
+    E[np.flatnonzero(on), m.cylinder[on]] = -1.0
+    J = np.hstack([np.cross(m.p, a), a, E])
+    Jw = J * w[:, None]
+    return r, w, J, Jw.T @ J, Jw.T @ r
+
+
+def _retract(T: FloatArray, delta: FloatArray) -> FloatArray:
+    """``T · (Exp(ω), v)``: rotate by ``Exp(ω)`` on the right and move by ``R v``."""
+    out = T.copy()
+    out[:3, :3] = T[:3, :3] @ so3_exp(delta[:3])
+    out[:3, 3] = T[:3, 3] + T[:3, :3] @ delta[3:]
+    return out
+
+
+def _check_weight(w: FloatArray, n_correspondences: int) -> None:
+    if w.sum() <= 6.0:
+        raise EstimationError(
+            f"registration: only {n_correspondences} correspondences within the gate "
+            f"(weight {w.sum():.1f}), cannot estimate 6 degrees of freedom"
+        )
+
+
+def _gauss_newton(
+    src: FloatArray,
+    labels: NDArray[np.int64],
+    target: _Target,
+    T_init: FloatArray,
+    prior: FloatArray,
+    max_correspondence_m: float,
+    robust_kernel_m: float,
+    max_iterations: int,
+) -> tuple[FloatArray, FloatArray]:
+    """Iteratively reweighted Gauss–Newton on the point-to-plane cost, nearest neighbours re-sought.
+
+    Unknowns: the pose and one radius offset ``dR_c`` per target cylinder
+    (keyframes' fitted radii differ by their noise, tenths of a millimetre;
+    unmodelled, a radius mismatch shifts the pose across the pipe wherever
+    the wall is seen unevenly around the clock).  Each step solves
+    ``(H + P) Δ = −(g + P ξ)`` with ``ξ`` the current offset from ``T_init``
+    (and from ``dR = 0``) and ``P = diag(prior)`` (6 + C,), a prior in the
+    cost's units, ``(σ_r / σ_prior)²`` with ``σ_r = robust_kernel_m / 4.685``.
+    Along a straight pipe's axis and about it the cost is flat but for a
+    faint gradient (the gate's edge, the map's keyframes fitted to slightly
+    different cylinders); an undamped or weakly damped solve lets that
+    gradient carry the pose decimetres along the pipe.  With the prior the
+    pose stays near the prediction there, while directions the scan observes
+    (information orders of magnitude above the prior's) are left as they are.
+    Returns the pose and the radius offsets.
+    """
+    T = T_init.copy()
+    dR = np.zeros(len(prior) - 6)
+    R0t, t0 = T_init[:3, :3].T, T_init[:3, 3]
+    for _ in range(max_iterations):
+        m = _correspondences(src, labels, target, T, max_correspondence_m)
+        _, w, _, H, g = _normal_equations(m, T, dR, robust_kernel_m)
+        _check_weight(w, len(m.p))
+        xi = np.concatenate([so3_log(R0t @ T[:3, :3]), R0t @ (T[:3, 3] - t0), dR])
+        delta = -np.linalg.solve(H + np.diag(prior), g + prior * xi)
+        T, dR = _retract(T, delta[:6]), dR + delta[6:]
+        if np.abs(delta).max() < 1e-7:
+            break
+    return T, dR
+
+
+def _patch_scores(q: FloatArray, scores: FloatArray, patch_m: float) -> FloatArray:
+    """Sum of the rows of ``scores`` (K, P) per cube of edge ``patch_m`` holding ``q`` (K, 3)."""
+    keys = np.floor(q / patch_m).astype(np.int64)
+    keys -= keys.min(axis=0)
+    extent = keys.max(axis=0) + 1
+    linear = (keys[:, 0] * extent[1] + keys[:, 1]) * extent[2] + keys[:, 2]
+    _, inverse = np.unique(linear, return_inverse=True)
+    inverse = inverse.ravel()
+    n_patches = int(inverse.max()) + 1
+    return np.stack(
+        [np.bincount(inverse, scores[:, k], n_patches) for k in range(scores.shape[1])], axis=1
+    )
 
 
 def _information(
-    src: FloatArray,
-    tgt: FloatArray,
-    normals: FloatArray,
+    m: _Matches,
     T: FloatArray,
-    tree: cKDTree,
-    max_correspondence_m: float,
+    dR: FloatArray,
+    n_source: int,
     robust_kernel_m: float,
+    patch_m: float,
+    prior: FloatArray,
 ) -> Registration:
-    moved = transform_points(T, src)
-    dist, idx = tree.query(moved, distance_upper_bound=max_correspondence_m)
-    found = np.isfinite(dist)
-    p, q, n = src[found], tgt[idx[found]], normals[idx[found]]
-    r = np.einsum("ij,ij->i", n, moved[found] - q)
-    w = np.clip(1.0 - (r / robust_kernel_m) ** 2, 0.0, None) ** 2
-    if w.sum() <= 6.0:
-        raise EstimationError(
-            f"registration: only {int(found.sum())} correspondences within {max_correspondence_m} m "
-            f"(weight {w.sum():.1f}), cannot estimate 6 degrees of freedom"
-        )
-    a = n @ T[:3, :3]  # rows a_i = Rᵀ n_i
-    J = np.hstack([np.cross(p, a), a])
-    H = (J * w[:, None]).T @ J
-    g = (J * w[:, None]).T @ r
+    """The registration at ``T``: sandwich information of the pose, radius offsets marginalised."""
+    r, w, J, H, g = _normal_equations(m, T, dR, robust_kernel_m)
+    _check_weight(w, len(m.p))
     sigma2 = float(np.sum(w * r**2) / (w.sum() - 6.0))
     if sigma2 <= 0.0:
         raise EstimationError(
             "registration: residuals are exactly zero, the information is unbounded"
         )
-    information = H / sigma2
+    seen = np.concatenate([np.ones(6, bool), np.diag(H)[6:] > 0])  # cylinders met
+    H, g, prior, J = H[np.ix_(seen, seen)], g[seen], prior[seen], J[:, seen]
+    used = w > 0
+    s_g = _patch_scores(m.q[used], J[used] * (w * r)[used, None], patch_m)
+    n_patches = len(s_g)
+    if n_patches <= len(H):
+        raise EstimationError(
+            f"registration: the correspondences fall in only {n_patches} patches of "
+            f"{patch_m} m, too few to estimate their correlation"
+        )
+    M = (n_patches / (n_patches - 1.0)) * (s_g.T @ s_g)
+    full = H @ np.linalg.solve(M, H)
+    # marginal information of the pose: Schur complement of the radius offsets
+    information = full[:6, :6] - full[:6, 6:] @ np.linalg.solve(full[6:, 6:], full[6:, :6])
+    information = 0.5 * (information + information.T)
     eigenvalues, eigenvectors = np.linalg.eigh(information)
-    decrement = float(g @ np.linalg.lstsq(H, g, rcond=None)[0]) / sigma2
+    step = np.linalg.solve(H + np.diag(prior), g)  # the step the iteration would take next
+    decrement = float(g @ step) / sigma2
     return Registration(
         T_target_source=T,
         information=information,
         eigenvalues=eigenvalues,
         eigenvectors=eigenvectors,
         rmse_m=float(np.sqrt(np.mean(r**2))),
-        n_correspondences=int(found.sum()),
-        fitness=float(found.mean()),
+        n_correspondences=len(m.p),
+        fitness=len(m.p) / n_source,
         converged=decrement < 1.0,
         residual_sigma_m=float(np.sqrt(sigma2)),
+        n_patches=n_patches,
+        residual_mad_m=float(1.4826 * np.median(np.abs(r))),
     )
 
 
@@ -260,43 +492,3 @@ def register_coarse_to_fine(
     for voxel in voxels_m[1:]:
         result = stage(voxel, result.T_target_source)
     return result
-
-
-class LocalMap:
-    """The wall points of the last ``max_keyframes`` keyframes, in the newest keyframe's frame.
-
-    The caller supplies the relative pose of each new keyframe in the previous
-    newest one (``T_prev_new``, e.g. from the registration); stored clouds are
-    moved by ``inv(T_prev_new)`` so that :attr:`points` is always in the newest
-    keyframe's base frame.  The union is voxelised to ``voxel_m``.
-    """
-
-    def __init__(self, *, voxel_m: float, max_keyframes: int) -> None:
-        if max_keyframes < 1:
-            raise InputError(f"max_keyframes must be at least 1, got {max_keyframes}")
-        self.voxel_m = voxel_m
-        self.max_keyframes = max_keyframes
-        self._clouds: list[FloatArray] = []
-        self._points: FloatArray = np.zeros((0, 3))
-
-    def __len__(self) -> int:
-        return len(self._clouds)
-
-    @property
-    def points(self) -> FloatArray:
-        """(M, 3) voxelised wall points in the newest keyframe's frame."""
-        return self._points
-
-    def add_keyframe(self, points_new: NDArray, T_prev_new: NDArray | None = None) -> None:
-        """Append a keyframe's points (its own frame) posed at ``T_prev_new`` in the previous newest."""
-        points_new = _check_points(points_new, "points_new")
-        if self._clouds:
-            if T_prev_new is None:
-                raise InputError(
-                    "LocalMap.add_keyframe: T_prev_new is required once the map holds a keyframe"
-                )
-            T_new_prev = invert(np.asarray(T_prev_new, dtype=float))
-            self._clouds = [transform_points(T_new_prev, c) for c in self._clouds]
-        self._clouds.append(voxel_downsample(points_new, self.voxel_m))
-        self._clouds = self._clouds[-self.max_keyframes :]
-        self._points = voxel_downsample(np.vstack(self._clouds), self.voxel_m)

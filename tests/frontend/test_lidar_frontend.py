@@ -17,7 +17,7 @@ RADIUS = 0.3
 SPEED = 0.1  # m/s at 10 Hz: 1 cm per frame
 
 
-def _config():
+def _config(extra=()):
     xyz = T_BASE_LIDAR[:3, 3].tolist()
     rpy = np.degrees(rpy_from_matrix(T_BASE_LIDAR[:3, :3])).tolist()
     return load_config(
@@ -26,6 +26,7 @@ def _config():
             f"lidar.extrinsic.rpy_deg={rpy}",
             "lidar.min_range_m=0.3",
             "frontend.lidar.keyframe_distance_m=0.1",
+            *extra,
         ]
     )
 

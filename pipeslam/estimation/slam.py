@@ -35,8 +35,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeslam.config import EstimatorConfig, PipeslamConfig
-from pipeslam.cylinder import CylinderFit, fit_cylinder
-from pipeslam.errors import EstimationError, PipeslamError
+from pipeslam.cylinder import CylinderFit, axis_frame, fit_cylinder
+from pipeslam.errors import EstimationError, InputError, PipeslamError
 from pipeslam.estimation.deadreckoning import DeadReckoning
 from pipeslam.estimation.pieces import Piece, PieceTracker
 from pipeslam.estimation.smoother import make_smoother
@@ -231,7 +231,13 @@ class PipeSlam:
         points_base = transform_points(self._T_base_ring, meas.points_ring[keep])
         R_br = self._T_base_ring[:3, :3]
         cov_base = R_br @ meas.point_cov[keep] @ R_br.T
-        sigma = np.maximum(ring_point_sigmas(points_base, cov_base), 1e-6)  # along the wall normal
+        # each point's σ along the wall normal, taken from the last fitted axis (the base need
+        # not ride on the axis); base x through the base origin until a fit exists
+        guess = None if self._last_fit is None else gtsam.Pose3(axis_frame(self._last_fit.point, self._last_fit.direction))
+        try:
+            sigma = np.maximum(ring_point_sigmas(points_base, cov_base, guess), 1e-6)
+        except InputError:  # a point on the guessed axis: the guess is wrong, fall back
+            sigma = np.maximum(ring_point_sigmas(points_base, cov_base), 1e-6)
         self._bucket.t_ns.append(frame.t_ns)
         self._bucket.points_base.append(points_base)
         self._bucket.wall.append(meas.wall_mask[keep])

@@ -27,3 +27,15 @@ def ring_elbow(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return _simulate(
         root, "mission", 22, ["robot.start_m=1.1", "robot.travel_m=1.2", "robot.speed_mps=0.2", "robot.stops=[]"]
     )
+
+
+@pytest.fixture(scope="session")
+def ring_off_axis(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """0.6 m of straight pipe with the base 14 mm below the axis and rolled 4° (seed 23)."""
+    root = tmp_path_factory.mktemp("ring_off_axis")
+    return _simulate(
+        root,
+        "mission",
+        23,
+        ["robot.travel_m=0.6", "robot.speed_mps=0.2", "robot.stops=[]", "robot.base_height_m=0.045", "robot.roll_deg=4.0"],
+    )

@@ -86,3 +86,12 @@ def test_elbow_angle_within_3_deg(ring_elbow: Path) -> None:
     angles = [p.bend_angle_deg for p in products.pieces if p.bend_angle_deg is not None]
     assert len(angles) == len(true_angles) == 1
     assert abs(angles[0] - true_angles[0]) < 3.0
+
+
+def test_base_off_the_axis_keeps_diameter_and_cross_track(ring_off_axis: Path) -> None:
+    true_d = json.loads((ring_off_axis / "truth.json").read_text())["diameter_m"]
+    products = _run(ring_off_axis)
+    longest = max((p for p in products.pieces if np.isfinite(p.radius_sigma_m)), key=lambda p: p.end_m - p.start_m)
+    assert abs(2.0 * longest.radius_m - true_d) < 0.5e-3
+    _, cross = _errors(products.trajectory, ring_off_axis)
+    assert _rms(cross) < 2e-3

@@ -28,8 +28,10 @@ def open_end(
     from it (``pose_index``).  Where the pipe continues, the far limit
     advances with the robot (slope ≈ 1 against the pose's chainage); where it
     ends, it stays at the end.  Over the second half of the poses (by
-    chainage, spanning at least ``min_travel_m``) a fitted slope below 0.3 and
-    a largest far limit within 0.1 m of the surveyed end mean an end there.
+    chainage, spanning at least ``min_travel_m``) a fitted slope below 0.3
+    means an end at the largest far limit of all poses (which must reach the well-seen
+    wall, :meth:`~pipeslam.analysis.deviation.WallGrid.surveyed_span`, to
+    within 0.1 m).  An end wall, seen or not, ends the view the same way.
     """
     far = np.full(len(pose_chainage_m), -np.inf)
     np.maximum.at(far, pose_index, chainage_m)
@@ -38,8 +40,9 @@ def open_end(
     if np.count_nonzero(late) < 3 or np.ptp(s_late) < min_travel_m:
         return None
     slope = np.polyfit(s_late, far[late], 1)[0]
-    _, end = grid.surveyed_span()
-    if slope >= 0.3 or not end - 0.1 <= np.max(far[late]) <= end + 0.1:
+    _, surveyed_end = grid.surveyed_span()
+    end = float(np.max(far[np.isfinite(far)]))
+    if slope >= 0.3 or end < surveyed_end - 0.1:
         return None
     return Anomaly(
         "end", end, 0.0, 0.0, 0.0, 360.0, end, end, {"open": 1.0, "far_limit_slope": float(slope)}

@@ -62,13 +62,22 @@ def _clock_text(deg: float) -> str:
     return f"{h}:{round((hours % 1) * 60) % 60:02d}"
 
 
+_DETAILS = (
+    ("bend_angle_deg", "angle", 1.0, 1, "°"),
+    ("bend_radius_m", "radius", 1.0, 2, " m"),
+    ("offset_m", "offset", 1000.0, 1, " mm"),
+    ("deflection_deg", "deflection", 1.0, 2, "°"),
+    ("open", "open", 1.0, 0, ""),
+)
+
+
 def _anomaly_rows(anomalies: list[dict[str, Any]]) -> str:
     rows = []
     for a in anomalies:
         extra = ", ".join(
-            f"{k}={v:.3g}"
-            for k, v in a.items()
-            if k in ("bend_angle_deg", "bend_radius_m") and v is not None
+            f"{label} {a[k] * scale:.{digits}f}{unit}"
+            for k, label, scale, digits, unit in _DETAILS
+            if a.get(k) is not None
         )
         rows.append(
             f"<tr><td class=l>{a['kind']}</td><td>{a['chainage_m']:.3f}</td><td>{a['clock_deg']:.0f} "

@@ -182,13 +182,18 @@ def analyze(products: RunProducts, config: PipeslamConfig) -> PipeAnalysis:
     openings = [(a.start_m, a.end_m) for a in wall if a.kind == "junction"]
     joints = [jt for jt in joints if not any(lo <= jt.chainage_m <= hi for lo, hi in openings)]
     wall += joint_geometry(joints, sections, cl)
-    if products.point_pose_index is not None and not any(a.kind == "end" for a in wall):
+    notes: list[str] = []
+    if products.point_pose_index is None:
+        notes.append(
+            "no point_pose_index: an open pipe end cannot be told from the end of the view"
+        )
+    elif not any(a.kind == "end" for a in wall):
         s_pose = project_points(cl, products.trajectory.positions).chainage_m
         end = open_end(grid, wc.chainage_m, products.point_pose_index, s_pose, cfg.end_min_travel_m)
         wall += [end] if end is not None else []
     profile = compute_profile(sections, grid, flagged)
     anomalies = sorted(wall + bends, key=lambda a: a.chainage_m)
-    segments, rmse, notes = build_segments(
+    segments, rmse, segment_notes = build_segments(
         products.pieces, anomalies, profile, cl, pts, wc.chainage_m, mask, cfg.segment_max_length_m
     )
     diameter, diameter_sigma = mission_diameter(segments)
@@ -206,5 +211,5 @@ def analyze(products: RunProducts, config: PipeslamConfig) -> PipeAnalysis:
         diameter_sigma_m=diameter_sigma,
         rmse_m=rmse,
         noise_sigma_m=sigma,
-        notes=notes,
+        notes=notes + segment_notes,
     )

@@ -83,7 +83,8 @@ def test_report_json_holds_the_contract_schema(run):
     assert kinds == ["dent", "obstacle"]
     for a in r["anomalies"]:
         assert {"kind", "chainage_m", "clock_deg", "depth_m", "length_m"} <= set(a)
-    assert r["notes"] == ["synthetic run for the report tests"]
+    assert r["notes"][0] == "synthetic run for the report tests"
+    assert any("point_pose_index" in n for n in r["notes"][1:])  # the analysis says what it could not do
 
 
 def test_profile_csv_has_the_contract_columns_first(run):

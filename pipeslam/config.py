@@ -219,6 +219,9 @@ class EstimatorConfig(_Section):
     icp_information_scale: float = Field(
         0.5, gt=0.0, le=1.0, description="share of the front end's ICP information trusted"
     )
+    icp_check_keyframes: int = Field(
+        15, ge=3, description="keyframes over which ICP's axial agreement with the encoder sets its weight"
+    )
     icp_cylinder_blind_only: bool = Field(
         True, description="where the axis is fitted, keep only the ICP's axial and roll information (no double count)"
     )

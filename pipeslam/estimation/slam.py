@@ -58,6 +58,8 @@ __all__ = ["PipeSlam", "PoseUpdate"]
 
 log = logging.getLogger(__name__)
 
+_ICP_CHECK_WIDTH = 3.0  # Cauchy width of the ICP-encoder axial check, in robust sigmas
+
 
 @dataclass(slots=True)
 class PoseUpdate:
@@ -160,6 +162,7 @@ class PipeSlam:
         self._T_pred: list[NDArray[np.float64]] = []
         self._last_fit: CylinderFit | None = None
         self._candidate: _LineFit | None = None
+        self._icp_z: deque[float] = deque(maxlen=config.estimator.icp_check_keyframes)
         self._updates: list[PoseUpdate] = []
         self._update_seconds: list[float] = []
         self._work_start: float | None = None
@@ -303,7 +306,7 @@ class PipeSlam:
             pair.insert(X(k), gtsam.Pose3(T_init))
             factors.add(make_gyro_factor(X(k - 1), X(k), T_rel[:3, :3], sig_rot, pair))
             if self.sensor == "lidar" and len(self._local_map) and len(wall_base) >= 7:
-                T_init = self._add_icp(factors, k, wall_base, T_rel, T_init)
+                T_init = self._add_icp(factors, k, wall_base, T_rel, T_init, sig_along, current)
         up = self._dr.up_in_base(t_ns)
         if up is not None:
             # the IMU's attitude error is correlated over attitude_correlation_m of travel: spread
@@ -350,7 +353,20 @@ class PipeSlam:
         sigmas = np.array([sig_tilt, sig_tilt, np.radians(est.first_pose_sigma_yaw_deg), sig_t, sig_t, sig_t])
         return gtsam.PriorFactorPose3(X(0), gtsam.Pose3(T_pred), gtsam.noiseModel.Diagonal.Sigmas(sigmas))
 
-    def _add_icp(self, factors, k, wall_base, T_rel, T_init):
+    def _add_icp(self, factors, k, wall_base, T_rel, T_init, sig_along, current):
+        """ICP of the keyframe against the local map, as a between factor on X(k-1), X(k).
+
+        The registration's axial information is checked against the encoder:
+        ``z = d·(t_icp − s·m) / √(σ_icp² + σ_enc²)`` (``d`` the pipe axis, or base
+        x without a fit; ``s`` the current scale).  A front end whose axial
+        information is overconfident (a featureless pipe lets ICP slide) shows
+        a robust scale ``1.4826·median|z|`` of the last
+        ``estimator.icp_check_keyframes`` well above 1; the information is
+        divided by its square (never multiplied) and by the Cauchy weight
+        ``1 + (z / (3·scale))²`` of this registration, so the registrations
+        keep the weight their agreement with the encoder earns, and a rare
+        encoder slip against reliable ICP still loses to the ICP.
+        """
         cfg = self.config.frontend.lidar
         try:
             reg = register(
@@ -362,15 +378,25 @@ class PipeSlam:
             log.debug("keyframe %d: no ICP factor (%s)", k, err)
             return T_init
         information = reg.information * self._est.icp_information_scale
+        T_k_prev = invert(reg.T_target_source)
+        d_prev = self._last_fit.direction if self._last_fit is not None else np.array([1.0, 0.0, 0.0])
+        d_k = T_k_prev[:3, :3] @ d_prev
+        xi_axial = np.concatenate([np.zeros(3), d_k])
+        var_icp = float(xi_axial @ np.linalg.solve(information, xi_axial))
+        scale = float(current.atVector(S(0))[0]) if current.exists(S(0)) else 1.0
+        gap = float(d_prev @ (reg.T_target_source[:3, 3] - scale * T_rel[:3, 3]))
+        self._icp_z.append(gap / np.sqrt(var_icp + sig_along**2))
+        inflation = max(1.0, 1.4826 * float(np.median(np.abs(self._icp_z))))
         if self._est.icp_cylinder_blind_only and self._last_fit is not None:
             # the last fit's axis (base k-1) carried into base k: the cylinder already gives the rest
-            T_k_prev = invert(reg.T_target_source)
-            d_k = T_k_prev[:3, :3] @ self._last_fit.direction
             p_k = transform_points(T_k_prev, self._last_fit.point[None, :])[0]
             information = cylinder_blind_information(information, d_k, p_k)
-        factors.add(make_icp_factor(X(k - 1), X(k), reg.T_target_source, information))
+        u = self._icp_z[-1] / (_ICP_CHECK_WIDTH * inflation)  # Cauchy weight of this registration
+        factors.add(make_icp_factor(X(k - 1), X(k), reg.T_target_source, information / (inflation**2 * (1.0 + u**2))))
         self._icp_eigenvalues = reg.eigenvalues
-        return self._smoother.current().atPose3(X(k - 1)).matrix() @ reg.T_target_source
+        if abs(u) > 1.0:  # this registration slid: start from the dead reckoning
+            return T_init
+        return current.atPose3(X(k - 1)).matrix() @ reg.T_target_source
 
     def _add_axis(self, factors, values, stamps, current, k, T_init, points, sigma, distance, n_frames) -> None:
         est_cfg = self._est

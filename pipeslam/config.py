@@ -150,6 +150,9 @@ class LidarFrontendConfig(_Section):
     information_patch_m: float = Field(
         0.1, gt=0.0, description="ICP residuals within one cube of this edge count as one correlated patch"
     )
+    feature_bias_rel: float = Field(
+        0.3, ge=0.0, description="ICP information: 1-sigma shared offset of off-wall residuals, in their robust scale"
+    )
     source_voxel_m: float = Field(
         0.03, ge=0.0, description="fitted-wall points registered: thinned to this voxel (0 = all)"
     )

@@ -202,10 +202,13 @@ class LidarFrontend:
             else np.concatenate([fit.point_base, fit.direction_base, [fit.radius_m]])
         )
         on_wall = keyframe.wall_mask[use]
+        surface = {
+            "cylinder": cylinder,
+            "on_cylinder": on_wall,
+            "cylinder_covariance": None if fit is None else _cylinder_covariance(fit),
+        }
         if self._last is None:
-            self._local_map.add_keyframe(
-                points, normals_new=normals, cylinder=cylinder, on_cylinder=on_wall
-            )
+            self._local_map.add_keyframe(points, normals_new=normals, **surface)
             return
         T_pred = invert(self._last.T_odom_base) @ keyframe.T_odom_base
         T_prev_curr = T_pred
@@ -220,6 +223,7 @@ class LidarFrontend:
                 normals_target=local.normals[known],
                 cylinder_index=local.cylinder_index[known],
                 cylinders=local.cylinders,
+                cylinder_covariances=local.cylinder_covariances,
                 labels_source=np.concatenate(
                     [np.zeros(n_wall, int), np.ones(len(source) - n_wall, int)]
                 ),
@@ -229,6 +233,7 @@ class LidarFrontend:
                 max_iterations=cfg.max_iterations,
                 normal_radius_m=cfg.normal_radius_m,
                 patch_m=cfg.information_patch_m,
+                plane_bias_rel=cfg.feature_bias_rel,
                 prior_sigma_m=cfg.icp_prior_sigma_m,
                 prior_sigma_rad=np.radians(cfg.icp_prior_sigma_deg),
             )
@@ -242,7 +247,7 @@ class LidarFrontend:
                 keyframe.t_ns,
                 err,
             )
-        local.add_keyframe(points, T_prev_curr, normals, cylinder=cylinder, on_cylinder=on_wall)
+        local.add_keyframe(points, T_prev_curr, normals, **surface)
 
     def _map_normals(
         self, keyframe: LidarKeyframe, points: FloatArray, use: NDArray[np.bool_]
@@ -292,6 +297,18 @@ class LidarFrontend:
         wall = wall[np.random.default_rng(keyframe.t_ns).permutation(len(wall))]
         wall = wall[first_per_voxel(wall, self.cfg.source_voxel_m)]
         return np.vstack([wall, points[~on_wall]]), len(wall)
+
+
+def _cylinder_covariance(fit: LocalPipeFit) -> FloatArray:
+    """Covariance (7, 7) of ``[point_base, direction_base, radius]`` from the fit's 5×5.
+
+    With ``e₁, e₂`` the fit frame's axes across the axis, ``δP₀ = e₁ δy₀ + e₂ δz₀``,
+    ``δd = e₁ δφ + e₂ δθ`` and ``δR``: ``C₇ = G C₅ Gᵀ``.
+    """
+    e1, e2 = fit.T_base_axis[:3, 1], fit.T_base_axis[:3, 2]
+    G = np.zeros((7, 5))
+    G[:3, 0], G[:3, 1], G[3:6, 2], G[3:6, 3], G[6, 4] = e1, e2, e1, e2, 1.0
+    return G @ fit.covariance @ G.T
 
 
 def _one_per_voxel(

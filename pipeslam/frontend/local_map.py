@@ -88,8 +88,9 @@ class LocalMap:
     normals are fixed once: given by the caller, or estimated by PCA within its
     own cloud over ``normal_radius_m`` the first time :attr:`normals` is asked
     for.  A keyframe may also bring the cylinder ``[point, direction, radius]``
-    (7,) its points ``on_cylinder`` lie on (:attr:`cylinder_index`,
-    :attr:`cylinders`).
+    (7,) its points ``on_cylinder`` lie on, with the 7×7 covariance of those
+    parameters (:attr:`cylinder_index`, :attr:`cylinders`,
+    :attr:`cylinder_covariances`).
     """
 
     def __init__(
@@ -137,6 +138,12 @@ class LocalMap:
         rows = [c.cylinder_newest() for c in self._clouds[::-1] if c.cylinder is not None]
         return np.array(rows).reshape(-1, 7)
 
+    @property
+    def cylinder_covariances(self) -> FloatArray:
+        """(K, 7, 7) covariances of :attr:`cylinders` (zero where none was given), newest frame."""
+        rows = [c.covariance_newest() for c in self._clouds[::-1] if c.cylinder is not None]
+        return np.array(rows).reshape(-1, 7, 7)
+
     def add_keyframe(
         self,
         points_new: NDArray,
@@ -145,13 +152,14 @@ class LocalMap:
         *,
         cylinder: NDArray | None = None,
         on_cylinder: NDArray | None = None,
+        cylinder_covariance: NDArray | None = None,
     ) -> None:
         """Append a keyframe's points (its own frame) posed at ``T_prev_new`` in the previous newest.
 
         ``normals_new`` (N, 3) unit normals in the same frame, zero rows where
         none is known; estimated once when not given.  ``cylinder`` (7,) and
         ``on_cylinder`` (N,) bool: the keyframe's fitted cylinder in its frame
-        and the points on it.
+        and the points on it; ``cylinder_covariance`` (7, 7) its covariance.
         """
         points_new = _check_points(points_new, "points_new")
         n = len(points_new)
@@ -167,6 +175,9 @@ class LocalMap:
         cyl = None if cylinder is None else np.asarray(cylinder, dtype=float)
         if cyl is not None and cyl.shape != (7,):
             raise InputError(f"cylinder: expected shape (7,), got {cyl.shape}")
+        cov = np.zeros((7, 7)) if cylinder_covariance is None else np.asarray(cylinder_covariance)
+        if cov.shape != (7, 7):
+            raise InputError(f"cylinder_covariance: expected shape (7, 7), got {cov.shape}")
         if self._clouds:
             if T_prev_new is None:
                 raise InputError(
@@ -182,6 +193,7 @@ class LocalMap:
                 None if normals_new is None else normals_new[keep],
                 on[keep],
                 cyl,
+                cov,
             )
         )
         self._clouds = self._clouds[-self.max_keyframes :]
@@ -199,11 +211,13 @@ class _Cloud:
         normals: FloatArray | None,
         on_cylinder: NDArray[np.bool_],
         cylinder: FloatArray | None,
+        covariance: FloatArray,
     ) -> None:
         self.points = points
         self.normals = normals  # in the cloud's own frame
         self.on_cylinder = on_cylinder
         self.cylinder = cylinder  # in the cloud's own frame
+        self.covariance = covariance
         self.T_newest_own = np.eye(4)
 
     def move(self, T_new_old: FloatArray) -> None:
@@ -216,6 +230,11 @@ class _Cloud:
             estimated, valid = estimate_normals(own, radius_m)
             self.normals = np.where(valid[:, None], estimated, 0.0)
         return self.normals @ self.T_newest_own[:3, :3].T
+
+    def covariance_newest(self) -> FloatArray:
+        R = np.eye(7)
+        R[:3, :3] = R[3:6, 3:6] = self.T_newest_own[:3, :3]
+        return R @ self.covariance @ R.T
 
     def cylinder_newest(self) -> FloatArray:
         if self.cylinder is None:

@@ -125,6 +125,8 @@ def register(
     cylinders: NDArray | None = None,
     labels_source: NDArray | None = None,
     labels_target: NDArray | None = None,
+    plane_bias_rel: float = 0.0,
+    cylinder_covariances: NDArray | None = None,
 ) -> Registration:
     """Align ``points_source`` to ``points_target`` by robust point-to-plane ICP.
 
@@ -157,11 +159,24 @@ def register(
         the axis, which fakes information about the axis.
     cylinders : array-like, shape (K, 7), optional
         Rows ``[point_xyz, unit_direction_xyz, radius]`` in the target frame.
+    cylinder_covariances : array-like, shape (K, 7, 7), optional
+        Their covariances (e.g. from the cylinder fits): a cylinder's error
+        moves every correspondence on it alike, so it enters the covariance
+        as ``H⁻¹ B C Bᵀ H⁻¹`` with ``B = Σ w_i J_iᵀ ∂r_i/∂c`` (Censi's
+        measurement term), ``∂r/∂P₀ = −n``, ``∂r/∂d = −s n`` (``s`` the axial
+        coordinate); the radius part is left out (its offset is estimated).
     labels_source, labels_target : array-like of int, shape (N,) and (M,), optional
         Surface classes (e.g. fitted wall / other surface): a source point is
         matched only to target points of its own class.  At an edge (a wall
         point beside a joint's face) the nearest point of another surface
         gives a residual that is not zero at the true pose.
+    plane_bias_rel : float
+        1σ of an offset shared by all point-to-plane (off-cylinder)
+        residuals, in units of their robust scale (1.4826 · MAD); added to the
+        covariance, not estimated.  Which noisy points of a small feature (a
+        joint's face) are labelled off the wall depends on the noise and on
+        the viewpoint, so two keyframes see the feature shifted against each
+        other by a fraction of the point noise, the same for all its points.
 
     Returns
     -------
@@ -194,7 +209,7 @@ def register(
         raise EstimationError(
             f"registration needs at least 7 points, got {len(src)} source / {len(tgt)} target"
         )
-    surfaces = _Surfaces.check(cylinder_index, cylinders, len(tgt))
+    surfaces = _Surfaces.check(cylinder_index, cylinders, len(tgt), cylinder_covariances)
 
     sigmas = np.concatenate(
         [np.repeat([prior_sigma_rad, prior_sigma_m], 3), np.ones(len(surfaces.cylinders))]
@@ -209,7 +224,17 @@ def register(
         src, lab_src, target, T_init, prior, max_correspondence_m, robust_kernel_m, max_iterations
     )
     matches = _correspondences(src, lab_src, target, T, max_correspondence_m)
-    return _information(matches, T, dR, len(src), robust_kernel_m, patch_m or 2.0 * radius, prior)
+    return _information(
+        matches,
+        T,
+        dR,
+        len(src),
+        robust_kernel_m,
+        patch_m or 2.0 * radius,
+        prior,
+        plane_bias_rel,
+        surfaces,
+    )
 
 
 @dataclass(frozen=True, slots=True)
@@ -218,11 +243,19 @@ class _Surfaces:
 
     index: NDArray[np.int64]
     cylinders: FloatArray
+    covariances: FloatArray
 
     @staticmethod
-    def check(index: NDArray | None, cylinders: NDArray | None, n_target: int) -> _Surfaces:
+    def check(
+        index: NDArray | None,
+        cylinders: NDArray | None,
+        n_target: int,
+        covariances: NDArray | None = None,
+    ) -> _Surfaces:
         if index is None or cylinders is None:
-            return _Surfaces(np.full(n_target, -1, dtype=np.int64), np.zeros((0, 7)))
+            return _Surfaces(
+                np.full(n_target, -1, dtype=np.int64), np.zeros((0, 7)), np.zeros((0, 7, 7))
+            )
         idx = np.asarray(index, dtype=np.int64)
         cyl = np.asarray(cylinders, dtype=float)
         if idx.shape != (n_target,):
@@ -231,7 +264,12 @@ class _Surfaces:
             raise InputError(f"cylinders: expected shape (K, 7), got {cyl.shape}")
         if idx.size and (idx.max() >= len(cyl) or idx.min() < -1):
             raise InputError(f"cylinder_index: values must lie in [-1, {len(cyl) - 1}]")
-        return _Surfaces(idx, cyl)
+        cov = np.zeros((len(cyl), 7, 7)) if covariances is None else np.asarray(covariances)
+        if cov.shape != (len(cyl), 7, 7):
+            raise InputError(
+                f"cylinder_covariances: expected shape ({len(cyl)}, 7, 7), got {cov.shape}"
+            )
+        return _Surfaces(idx, cyl, cov)
 
 
 @dataclass(frozen=True, slots=True)
@@ -408,6 +446,30 @@ def _patch_scores(q: FloatArray, scores: FloatArray, patch_m: float) -> FloatArr
     )
 
 
+def _cylinder_term(
+    m: _Matches,
+    T: FloatArray,
+    J: FloatArray,
+    w: FloatArray,
+    surfaces: _Surfaces,
+    seen: NDArray[np.bool_],
+) -> FloatArray:
+    """``Σ_c B_c C_c B_cᵀ``: the target cylinders' own errors in score space (P, P)."""
+    out = np.zeros((J.shape[1], J.shape[1]))
+    moved = transform_points(T, m.p)
+    for c in np.flatnonzero(seen[6:]):
+        on = (m.cylinder == c) & (w > 0)
+        cov = surfaces.covariances[c]
+        if not on.any() or not np.any(cov):
+            continue
+        axis_point, d = surfaces.cylinders[c, :3], surfaces.cylinders[c, 3:6]
+        s = (moved[on] - axis_point) @ d
+        dr = np.hstack([-m.n[on], -s[:, None] * m.n[on]])  # ∂r/∂[P₀, d]
+        B = (J[on] * w[on, None]).T @ dr
+        out += B @ cov[:6, :6] @ B.T
+    return out
+
+
 def _information(
     m: _Matches,
     T: FloatArray,
@@ -416,6 +478,8 @@ def _information(
     robust_kernel_m: float,
     patch_m: float,
     prior: FloatArray,
+    plane_bias_rel: float,
+    surfaces: _Surfaces,
 ) -> Registration:
     """The registration at ``T``: sandwich information of the pose, radius offsets marginalised."""
     r, w, J, H, g = _normal_equations(m, T, dR, robust_kernel_m)
@@ -436,6 +500,12 @@ def _information(
             f"{patch_m} m, too few to estimate their correlation"
         )
     M = (n_patches / (n_patches - 1.0)) * (s_g.T @ s_g)
+    plane = used & (m.cylinder < 0)
+    if plane_bias_rel > 0.0 and plane.any():  # a shared offset b of the plane residuals
+        sigma_b = plane_bias_rel * 1.4826 * float(np.median(np.abs(r[plane])))
+        B = (J[plane] * w[plane, None]).sum(axis=0)  # score per unit b
+        M = M + sigma_b**2 * np.outer(B, B)
+    M = M + _cylinder_term(m, T, J[:, : len(H)], w, surfaces, seen)
     full = H @ np.linalg.solve(M, H)
     # marginal information of the pose: Schur complement of the radius offsets
     information = full[:6, :6] - full[:6, 6:] @ np.linalg.solve(full[6:, 6:], full[6:, :6])

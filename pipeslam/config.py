@@ -276,9 +276,9 @@ class AnalysisConfig(_Section):
     region_factor: float = Field(2.5, gt=0.0, description="region-growing threshold in grid noise units")
     min_component_cells: int = Field(3, ge=1)
     obstacle_fill_ratio: float = Field(0.7, gt=0.0, le=1.0, description="flat-topped share above which inward is an obstacle")
-    deposit_min_length_m: float = Field(0.5, gt=0.0)
+    deposit_min_length_m: float = Field(0.3, gt=0.0, description="shorter inward material at the invert is an obstacle")
     deposit_clock_tolerance_deg: float = Field(60.0, ge=0.0, le=180.0)
-    joint_max_length_m: float = Field(0.12, gt=0.0)
+    joint_max_length_m: float = Field(0.04, gt=0.0, description="widest band along the axis that is a joint gap")
     joint_bin_m: float = Field(0.01, gt=0.0, description="ring length of the joint-gap search")
     joint_min_fraction: float = Field(
         0.25, gt=0.0, le=1.0, description="share of a ring's points stepping outward at a joint"

@@ -39,3 +39,10 @@ def ring_off_axis(tmp_path_factory: pytest.TempPathFactory) -> Path:
         23,
         ["robot.travel_m=0.6", "robot.speed_mps=0.2", "robot.stops=[]", "robot.base_height_m=0.045", "robot.roll_deg=4.0"],
     )
+
+
+@pytest.fixture(scope="session")
+def lidar_straight(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """0.4 m of the 45 cm LiDAR lab pipe (skewed robot, open end), seed 24."""
+    root = tmp_path_factory.mktemp("lidar_straight")
+    return write_simulation(load_scenario("lab", ["robot.travel_m=0.4"]), root / "mission", seed=24)

@@ -233,6 +233,7 @@ def plot_sections(run: RunFiles) -> str | None:
     fig.suptitle(
         "Cross-sections at the anomalies (radius in mm, zoomed on the wall; black: clean wall)",
         fontsize=10,
+        y=1.0 + 0.12 / rows,
     )
     return _png(fig)
 

@@ -41,7 +41,11 @@ def detect_bends(cl: Centerline, cfg: AnalysisConfig) -> list[Anomaly]:
     if len(cl.chainage_m) < 3:
         return []
     radius = float(np.nanmedian(cl.radius_m)) if np.any(np.isfinite(cl.radius_m)) else 0.125
-    window = cfg.bend_window_m if cfg.bend_window_m is not None else float(np.clip(2.0 * radius, 0.05, 0.25))
+    window = (
+        cfg.bend_window_m
+        if cfg.bend_window_m is not None
+        else float(np.clip(2.0 * radius, 0.05, 0.25))
+    )
     kappa, t_minus, t_plus = curvature(cl, window)
     runs, n = label(np.nan_to_num(kappa) > cfg.bend_min_curvature_per_m)
     s = cl.chainage_m

@@ -140,6 +140,7 @@ class LidarFrontendConfig(_Section):
     wall_band_sigma: float = Field(3.0, gt=0.0, description="wall inlier band in residual sigmas")
     wall_band_min_m: float = Field(0.01, ge=0.0, description="narrowest wall inlier half-band")
     fit_min_points: int = Field(200, ge=10, description="fewest wall points for a local fit")
+    fit_max_points: int = Field(5000, ge=10, description="the local cylinder is fitted to at most this many points")
     bend_angle_deg: float = Field(2.0, gt=0.0, description="front/back axis angle that marks a bend")
     sector_outside_deg: float = Field(45.0, gt=0.0, description="sector beyond R that marks a junction")
     end_fraction: float = Field(0.05, gt=0.0, lt=1.0, description="share of points beyond the wall end that marks an end")

@@ -2,14 +2,15 @@
 
 The recipe for each scan (``LidarFrontend.add_scan``):
 
-1. preprocess in the LiDAR frame (tags, range gate, outlier removal),
+1. preprocess in the LiDAR frame (tags, range gate),
 2. deskew with per-point times and the caller's predicted motion into the
    odometry frame,
 3. aggregate until the keyframe's travel, rotation or time limit is reached;
 
 and for each keyframe that closes:
 
-4. voxelise in the base frame at the keyframe time,
+4. voxelise in the base frame at the keyframe time and drop statistical
+   outliers among the voxels,
 5. fit the local pipe and label the points (wall, off-axis surface, debris,
    beyond the end); predict each point's radial noise from its range and
    incidence on the fitted wall,
@@ -40,7 +41,11 @@ from pipeslam.config import PipeslamConfig
 from pipeslam.errors import EstimationError
 from pipeslam.frontend.deskew import PosesAt, deskew_to_odom, sample_poses
 from pipeslam.frontend.keyframes import AggregatedKeyframe, KeyframeAggregator
-from pipeslam.frontend.lidar_preprocess import preprocess_scan, voxel_downsample_indexed
+from pipeslam.frontend.lidar_preprocess import (
+    preprocess_scan,
+    statistical_outlier_mask,
+    voxel_downsample_indexed,
+)
 from pipeslam.frontend.local_fit import (
     LocalPipeFit,
     PointLabel,
@@ -115,7 +120,7 @@ class LidarFrontend:
 
     def add_scan(self, scan: LidarScan, poses_at: PosesAt) -> LidarKeyframe | None:
         """Take one scan; return the keyframe it closes, if any."""
-        clean = preprocess_scan(scan, self.config)
+        clean = preprocess_scan(scan, self.config, outliers=False)
         if len(clean.points_lidar) == 0:
             log.debug(
                 "scan at t_ns=%d: no points left after preprocessing (%s)", scan.t_ns, clean.dropped
@@ -152,11 +157,16 @@ class LidarFrontend:
             return None
         cfg = self.cfg
         points, inverse = voxel_downsample_indexed(agg.points_base, cfg.voxel_m)
+        picked = agg.points_base[_random_per_voxel(inverse, len(points), agg.t_ns)]
         counts = np.bincount(inverse, minlength=len(points)).astype(float)
         range_m = np.bincount(inverse, agg.range_m, len(points)) / counts
-        ray_sum = np.zeros((len(points), 3))
-        np.add.at(ray_sum, inverse, agg.ray_base)
-        ray = ray_sum / np.maximum(np.linalg.norm(ray_sum, axis=1, keepdims=True), 1e-12)
+        ray = np.column_stack(
+            [np.bincount(inverse, agg.ray_base[:, k], len(points)) for k in range(3)]
+        )
+        ray /= np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-12)
+        if cfg.sor_enabled:  # outlier removal on the voxelised keyframe (lidar_preprocess, step 3)
+            keep = statistical_outlier_mask(points, cfg.sor_neighbors, cfg.sor_std_ratio)
+            points, picked, range_m, ray = points[keep], picked[keep], range_m[keep], ray[keep]
         divergence = np.radians(cfg.beam_divergence_deg)
 
         def sigma_for(fit: LocalPipeFit | None) -> FloatArray | None:
@@ -186,7 +196,7 @@ class LidarFrontend:
             fit=fit,
             T_odom_base=agg.T_odom_base,
         )
-        self._register(keyframe, _one_per_voxel(agg.points_base, inverse, len(points), agg.t_ns))
+        self._register(keyframe, picked)
         self._last = keyframe
         return keyframe
 
@@ -311,44 +321,51 @@ def _cylinder_covariance(fit: LocalPipeFit) -> FloatArray:
     return G @ fit.covariance @ G.T
 
 
-def _one_per_voxel(
-    points: FloatArray, inverse: NDArray[np.int64], n_voxels: int, seed: int
-) -> FloatArray:
-    """One measured point per voxel (n_voxels, 3), drawn at random (seeded), in voxel order.
+def _random_per_voxel(inverse: NDArray[np.int64], n_voxels: int, seed: int) -> NDArray[np.int64]:
+    """Index (n_voxels,) of one point per voxel, drawn at random (seeded), in voxel order.
 
-    Registration uses these rather than the voxel centroids: where a voxel
-    straddles an edge (a joint's face and the gap bottom, the rim of an
-    opening) its centroid sits between the two surfaces, by an amount set by
-    where the keyframe's voxel grid happens to cut the edge; two keyframes
-    cut it differently, and on a jointed pipe that alone shifted the axial
-    registration by 2 mm.
+    Registration uses these measured points rather than the voxel centroids:
+    where a voxel straddles an edge (a joint's face and the wall, the rim of
+    an opening) its centroid sits between the two surfaces, by an amount set
+    by where the keyframe's voxel grid happens to cut the edge, and two
+    keyframes cut it differently.  A random draw does not depend on the
+    point's noise (a choice by position would).
     """
-    order = np.random.default_rng(seed).permutation(len(points))
+    order = np.random.default_rng(seed).permutation(len(inverse))
     _, first = np.unique(inverse[order], return_index=True)
     if len(first) != n_voxels:
         raise EstimationError(f"voxel index covers {len(first)} of {n_voxels} voxels")
-    return points[order[first]]
+    return order[first]
 
 
 def _snap_to_pipe(normals: FloatArray, points: FloatArray, fit: LocalPipeFit) -> FloatArray:
-    """PCA normals (K, 3) within ``_SNAP_DEG`` of the pipe axis or of radial, replaced by that direction.
+    """PCA normals (K, 3) of off-wall points, corrected to the ring shapes a pipe is made of.
 
-    A joint's gap, a flange or a step is bounded by faces across the axis and
-    by walls around it, a few centimetres each: PCA over ``normal_radius_m``
-    mixes them, by a share that changes with the viewpoint, and the tilted
-    normal biases the axial registration by millimetres.  The faces' true
-    normals are axial and radial; other surfaces (a bend, an opening) keep
-    their PCA normal.
+    A joint's gap, a flange or a step is a ring about the axis, bounded by
+    faces across the axis and walls around it, a few centimetres each: PCA
+    over ``normal_radius_m`` mixes them (by a share that changes with the
+    viewpoint), and noise tilts the normal about the axis.  Such a normal
+    biases the axial registration by millimetres and fakes information about
+    the roll.  So, with ``a, ρ, τ`` the axial, radial and tangential unit
+    directions at the point and ``δ = _SNAP_DEG``: a tangential component
+    below ``sin δ`` is dropped (a ring has none; an opening's side wall has a
+    large one and keeps it); then a normal within ``δ`` of ``a`` becomes
+    ``±a``, and one within ``δ`` of the ``ρ`` plane's perpendicular becomes ``±ρ``.
     """
     d = fit.direction_base
-    along = normals @ d
     radial = radial_normals(points, fit.point_base, d)
+    tangential = np.cross(d, radial)
     out = normals.copy()
-    axial = np.abs(along) >= np.cos(np.radians(_SNAP_DEG))
+    tan = np.einsum("ij,ij->i", out, tangential)
+    ring = np.abs(tan) < np.sin(np.radians(_SNAP_DEG))
+    out[ring] -= tan[ring, None] * tangential[ring]
+    out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-12)
+    along = out @ d
+    axial = ring & (np.abs(along) >= np.cos(np.radians(_SNAP_DEG)))
     out[axial] = np.sign(along[axial])[:, None] * d
-    across = np.abs(along) <= np.sin(np.radians(_SNAP_DEG))
+    across = ring & (np.abs(along) <= np.sin(np.radians(_SNAP_DEG)))
     out[across] = (
-        np.sign(np.einsum("ij,ij->i", normals[across], radial[across]))[:, None] * radial[across]
+        np.sign(np.einsum("ij,ij->i", out[across], radial[across]))[:, None] * radial[across]
     )
     return out
 

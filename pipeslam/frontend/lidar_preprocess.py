@@ -11,6 +11,9 @@
    neighbours; here the point is excluded).
 4. Voxel downsampling (:func:`voxel_downsample`) is applied to the keyframe
    after deskew and aggregation, where it no longer mixes per-point times.
+   The LiDAR front end runs step 3 there too, on the voxel centroids (five
+   times fewer points than the raw frames it gathers, and a mid-air outlier
+   stays isolated there).
 
 Points stay in the LiDAR frame; per-point times and attributes follow them.
 """
@@ -102,13 +105,16 @@ def voxel_downsample_indexed(
     else:
         _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
     inverse = inverse.ravel()
-    sums = np.zeros((len(counts), 3))
-    np.add.at(sums, inverse, points)
+    sums = np.column_stack([np.bincount(inverse, points[:, k], len(counts)) for k in range(3)])
     return sums / counts[:, None], inverse
 
 
-def preprocess_scan(scan: LidarScan, config: PipeslamConfig) -> CleanScan:
-    """Apply tag filter, range gate and statistical outlier removal to one scan (LiDAR frame)."""
+def preprocess_scan(scan: LidarScan, config: PipeslamConfig, *, outliers: bool = True) -> CleanScan:
+    """Apply tag filter, range gate and statistical outlier removal to one scan (LiDAR frame).
+
+    ``outliers=False`` skips the outlier removal (the LiDAR front end runs it
+    once per keyframe, on the voxelised cloud).
+    """
     points = np.asarray(scan.points, dtype=float)
     if points.ndim != 2 or points.shape[1] != 3:
         raise InputError(
@@ -126,7 +132,7 @@ def preprocess_scan(scan: LidarScan, config: PipeslamConfig) -> CleanScan:
     dropped["range"] = int((keep & ~in_range).sum())
     keep &= in_range
     idx = np.flatnonzero(keep)
-    if fc.sor_enabled:
+    if fc.sor_enabled and outliers:
         inl = statistical_outlier_mask(points[idx], fc.sor_neighbors, fc.sor_std_ratio)
         dropped["outlier"] = int((~inl).sum())
         idx = idx[inl]

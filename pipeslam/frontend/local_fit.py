@@ -179,6 +179,13 @@ def _second_fit(points: FloatArray, radius_m: float, min_points: int) -> Cylinde
     return fit if fit.inliers.sum() >= max(min_points // 4, 10) else None
 
 
+def _fit_subset(n: int, max_points: int) -> NDArray[np.int64]:
+    """Indices of at most ``max_points`` of ``n`` points, a fixed random draw (all when fewer)."""
+    if n <= max_points:
+        return np.arange(n)
+    return np.sort(np.random.default_rng(n).choice(n, max_points, replace=False))
+
+
 def fit_local_pipe(
     points_base: FloatArray,
     point_sigma_m: FloatArray | None,
@@ -194,6 +201,9 @@ def fit_local_pipe(
     ``sensor_base`` (3,) the LiDAR origin and ``max_range_m`` its range gate let
     a wall that stops abruptly short of the range limit count as an open end.
 
+    The cylinder is fitted to a random ``config.fit_max_points`` of the points
+    (its covariance is that of those points; the labels cover all).
+
     Returns ``(None, all WALL)`` when fewer than ``config.fit_min_points`` points
     are given or the fit fails: nothing is rejected without a pipe to judge by.
     """
@@ -203,7 +213,13 @@ def fit_local_pipe(
         return None, labels
     start = None if init is None else (init.point_base, init.direction_base, init.radius_m)
     try:
-        fit = fit_cylinder(points_base, sigmas=point_sigma_m, init=start, radius_range=radius_range)
+        subset = _fit_subset(n, config.fit_max_points)
+        fit = fit_cylinder(
+            points_base[subset],
+            sigmas=None if point_sigma_m is None else point_sigma_m[subset],
+            init=start,
+            radius_range=radius_range,
+        )
     except EstimationError:
         return None, labels
     d, R = fit.direction, fit.radius_m
@@ -212,7 +228,7 @@ def fit_local_pipe(
     if point_sigma_m is None:
         sig = np.full(n, fit.rmse_m)
     else:  # the predicted noise pattern, scaled to the residual level the fit found
-        sig = point_sigma_m * (fit.rmse_m / float(np.median(point_sigma_m[fit.inliers])))
+        sig = point_sigma_m * (fit.rmse_m / float(np.median(point_sigma_m[subset][fit.inliers])))
     band = np.maximum(config.wall_band_sigma * sig, config.wall_band_min_m)
     wall = np.abs(e) <= band
     if wall.sum() < config.fit_min_points:

@@ -1,0 +1,66 @@
+"""Seeded Monte-Carlo check that the registration information is honest (NEES against truth)."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from test_lidar_frontend import _config
+from test_lidar_synth import pose_fn, simulate_scans, straight_pipe
+
+from pipeslam.frontend.lidar import LidarFrontend
+from pipeslam.geometry import invert, so3_log
+
+RADIUS = 0.3
+SPEED = 0.1  # m/s: 1 cm per 10 Hz frame
+
+
+def _nees(world, seeds, range_sigma):
+    """NEES of every keyframe-to-keyframe registration of drives through ``world``, one per seed.
+
+    Each drive starts elsewhere (``x0``), with its own scan pattern phase, noise
+    and a dead reckoning that miscounts travel by up to ±3 %.
+    """
+    nees = []
+    for seed in seeds:
+        t0_ns = seed * 10**9
+        truth = pose_fn(speed=SPEED, yaw_rate=0.05, lateral_amp=0.01, lateral_hz=0.3, x0=0.1 * seed)
+        scans = simulate_scans(
+            world, truth, 26, points_per_frame=2500, range_sigma=range_sigma, seed=seed, t0_ns=t0_ns
+        )
+        scale = 1.0 + np.random.default_rng(seed).uniform(-0.03, 0.03)
+        x_start = truth(np.array([t0_ns]))[0, 0, 3]
+
+        def predicted(t_ns, truth=truth, scale=scale, x_start=x_start):
+            T = truth(t_ns).copy()
+            T[:, 0, 3] = x_start + scale * (T[:, 0, 3] - x_start)
+            return T
+
+        frontend = LidarFrontend(_config(["frontend.lidar.keyframe_distance_m=0.05"]))
+        keyframes = [kf for s in scans if (kf := frontend.add_scan(s, predicted)) is not None]
+        for prev, kf in itertools.pairwise(keyframes):
+            assert kf.registration is not None
+            T_true = invert(truth(np.array([prev.t_ns]))[0]) @ truth(np.array([kf.t_ns]))[0]
+            err = invert(T_true) @ kf.registration.T_target_source
+            xi = np.concatenate([so3_log(err[:3, :3]), err[:3, 3]])
+            nees.append(float(xi @ kf.registration.information @ xi))
+    return np.array(nees)
+
+
+def test_registration_nees_is_consistent_in_a_straight_pipe():
+    nees = _nees(straight_pipe(radius=RADIUS), seeds=(1, 2, 3), range_sigma=0.005)
+    assert len(nees) >= 9
+    assert 3.0 <= nees.mean() <= 12.0, nees.round(1)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="at joints a few pairs are overconfident about the axial slide and roll (NEES 70-110): "
+    "the joint faces are small, and which noisy points are labelled off the wall depends on the viewpoint",
+)
+def test_registration_nees_is_consistent_at_joints():
+    world = straight_pipe(radius=RADIUS, joints=(1.0, 1.5, 2.0), gap_depth=0.03, gap_width=0.05)
+    nees = _nees(world, seeds=(1, 2, 3), range_sigma=0.005)
+    assert len(nees) >= 9
+    assert 3.0 <= nees.mean() <= 12.0, nees.round(1)

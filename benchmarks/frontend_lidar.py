@@ -8,6 +8,12 @@ kept points, wall points, the time of the per-scan work (preprocess + deskew)
 and of the keyframe work (local fit, registration); the registration errors
 against the true relative poses in units of the claimed σ (and the NEES);
 and the statistical outlier removal of open3d against the cKDTree version.
+
+Machine load varies (the machine is shared), so the CPU time is also given
+in units of a fixed baseline workload timed in the same process (a KD-tree
+built on 20 000 seeded random points and queried for their 16 nearest
+neighbours): compare ``total / baseline`` between versions, not raw ms.
+The front end's budget (issue 7) is CPU ms per second of data.
 """
 
 from __future__ import annotations
@@ -42,6 +48,19 @@ def _timed(store: dict[str, np.ndarray], name: str, fn: Callable[..., Any]) -> C
     return wrapper
 
 
+def _baseline_cpu_s(repeats: int = 5) -> float:
+    """Median CPU seconds of the fixed reference workload (see the module docstring)."""
+    from scipy.spatial import cKDTree
+
+    points = np.random.default_rng(0).uniform(-1.0, 1.0, (20_000, 3))
+    times = []
+    for _ in range(repeats):
+        start = time.process_time()
+        cKDTree(points).query(points, k=17)
+        times.append(time.process_time() - start)
+    return float(np.median(times))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="lab")
@@ -59,8 +78,18 @@ def main() -> None:
     config = load_config(base=sim.mission_config)
 
     spent: dict[str, np.ndarray] = defaultdict(lambda: np.zeros(2))
-    for name in ("preprocess_scan", "deskew_to_odom", "fit_local_pipe", "register"):
-        setattr(lidar_stage, name, _timed(spent, name, getattr(lidar_stage, name)))
+    stages = (
+        "preprocess_scan",
+        "deskew_to_odom",
+        "voxel_downsample_indexed",
+        "statistical_outlier_mask",
+        "fit_local_pipe",
+        "estimate_normals",
+        "register",
+    )
+    for name in stages:
+        if hasattr(lidar_stage, name):  # older versions lack some stages
+            setattr(lidar_stage, name, _timed(spent, name, getattr(lidar_stage, name)))
 
     def predicted(t_ns: np.ndarray) -> np.ndarray:  # dead reckoning that over-counts travel by 2 %
         T = sim.truth_pose(t_ns)
@@ -78,9 +107,16 @@ def main() -> None:
     print(f"  raw points/keyframe    {sum(len(s) for s in scans) / n:8.0f}")
     print(f"  kept points/keyframe   {np.mean([len(k.points_base) for k in keyframes]):8.0f}")
     print(f"  wall points/keyframe   {np.mean([k.wall_mask.sum() for k in keyframes]):8.0f}")
-    print("  ms per keyframe          wall      cpu (all threads)")
+    base = _baseline_cpu_s()
+    data_s = (scans[-1].t_ns - scans[0].t_ns) * 1e-9 + 0.1
+    print("  ms per keyframe            wall      cpu (all threads)")
     for name, seconds in [*spent.items(), ("total", total)]:
-        print(f"  {name:<22} {1e3 * seconds[0] / n:8.1f} {1e3 * seconds[1] / n:8.1f}")
+        print(f"  {name:<24} {1e3 * seconds[0] / n:8.1f} {1e3 * seconds[1] / n:8.1f}")
+    print(f"  CPU ms per second of data  {1e3 * total[1] / data_s:8.1f}  ({data_s:.1f} s of data)")
+    print(f"  baseline workload cpu ms   {1e3 * base:8.1f}")
+    print(
+        f"  total cpu / baseline       {total[1] / base:8.2f}  per second of data: {total[1] / data_s / base:.2f}"
+    )
 
     # consistency of the registration information against the true relative poses
     z = []

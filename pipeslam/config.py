@@ -129,6 +129,7 @@ class LidarFrontendConfig(_Section):
     sor_enabled: bool = Field(True, description="statistical outlier removal on each scan")
     sor_neighbors: int = Field(16, ge=2, description="neighbours for the outlier statistic")
     sor_std_ratio: float = Field(3.0, gt=0.0, description="drop points beyond mean + k*std")
+    sor_voxel_m: float = Field(0.0, ge=0.0, description="LiDAR front end: outlier statistic among voxels of this size (0 = the keyframe voxels)")
     voxel_m: float = Field(0.01, ge=0.0, description="keyframe voxel size (0 = no downsampling)")
     deskew: bool = Field(True, description="motion-compensate points with per-point times")
     deskew_knots: int = Field(16, ge=2, description="predicted poses sampled across a frame")

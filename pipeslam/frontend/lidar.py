@@ -9,8 +9,9 @@ The recipe for each scan (``LidarFrontend.add_scan``):
 
 and for each keyframe that closes:
 
-4. voxelise in the base frame at the keyframe time and drop statistical
-   outliers among the voxels,
+4. voxelise in the base frame at the keyframe time and drop the voxels
+   whose coarser voxel (``sor_voxel_m``) is a statistical outlier among the
+   coarse voxels,
 5. fit the local pipe and label the points (wall, off-axis surface, debris,
    beyond the end); predict each point's radial noise from its range and
    incidence on the fitted wall,
@@ -165,7 +166,8 @@ class LidarFrontend:
         )
         ray /= np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-12)
         if cfg.sor_enabled:  # outlier removal on the voxelised keyframe (lidar_preprocess, step 3)
-            keep = statistical_outlier_mask(points, cfg.sor_neighbors, cfg.sor_std_ratio)
+            coarse, parent = voxel_downsample_indexed(points, cfg.sor_voxel_m)
+            keep = statistical_outlier_mask(coarse, cfg.sor_neighbors, cfg.sor_std_ratio)[parent]
             points, picked, range_m, ray = points[keep], picked[keep], range_m[keep], ray[keep]
         divergence = np.radians(cfg.beam_divergence_deg)
 
@@ -203,17 +205,15 @@ class LidarFrontend:
     def _register(self, keyframe: LidarKeyframe, picked: FloatArray) -> None:
         cfg = self.cfg
         use = keyframe.registration_mask
-        points = picked[use]
-        normals = self._map_normals(keyframe, points, use)
         fit = keyframe.fit
-        cylinder = (
-            None
-            if fit is None
-            else np.concatenate([fit.point_base, fit.direction_base, [fit.radius_m]])
-        )
-        on_wall = keyframe.wall_mask[use]
+        on_wall = keyframe.wall_mask[use] if fit is not None else np.zeros(int(use.sum()), bool)
+        normals = self._map_normals(keyframe, picked[use], use)
+        sel = self._thin(keyframe, picked[use], on_wall)
+        points, normals, on_wall = picked[use][sel], normals[sel], on_wall[sel]
         surface = {
-            "cylinder": cylinder,
+            "cylinder": None
+            if fit is None
+            else np.concatenate([fit.point_base, fit.direction_base, [fit.radius_m]]),
             "on_cylinder": on_wall,
             "cylinder_covariance": None if fit is None else _cylinder_covariance(fit),
         }
@@ -224,19 +224,16 @@ class LidarFrontend:
         T_prev_curr = T_pred
         local = self._local_map
         known = np.any(local.normals != 0.0, axis=1)
-        source, n_wall = self._thin_source(keyframe, points, use)
         try:
             keyframe.registration = register(
-                source,
+                points,
                 local.points[known],
                 T_pred,
                 normals_target=local.normals[known],
                 cylinder_index=local.cylinder_index[known],
                 cylinders=local.cylinders,
                 cylinder_covariances=local.cylinder_covariances,
-                labels_source=np.concatenate(
-                    [np.zeros(n_wall, int), np.ones(len(source) - n_wall, int)]
-                ),
+                labels_source=(~on_wall).astype(int),
                 labels_target=(local.cylinder_index[known] < 0).astype(int),
                 max_correspondence_m=cfg.max_correspondence_m,
                 robust_kernel_m=self._kernel_m,
@@ -284,29 +281,25 @@ class LidarFrontend:
             normals[~on_wall] = np.where(valid[:, None], pca, 0.0)
         return normals
 
-    def _thin_source(
-        self, keyframe: LidarKeyframe, points: FloatArray, use: NDArray[np.bool_]
-    ) -> tuple[FloatArray, int]:
-        """The points registered, fitted wall first (and how many), then all off-wall surface.
+    def _thin(
+        self, keyframe: LidarKeyframe, points: FloatArray, on_wall: NDArray[np.bool_]
+    ) -> NDArray[np.int64]:
+        """Indices of the points registered and mapped: all off-wall surface, the wall thinned.
 
-        One random fitted-wall point is kept per ``source_voxel_m`` (a
-        keyframe without a fit has no fitted wall: all its points are "other").
-
-        The wall's points are many and say the same thing (the cylinder's
-        position and direction).  One point per voxel, drawn at random (seeded
-        by the keyframe time), stays on the wall with its noise as it is: a
-        voxel's centroid lies inside a curved wall, and a rule such as "the
-        first in key order" picks, on the top wall, the points that noise
-        pushed inwards and on the bottom wall those pushed outwards, which
-        shifts the registration by millimetres.
+        One random fitted-wall point is kept per ``source_voxel_m``.  The wall's
+        points are many and say the same thing (the cylinder's position and
+        direction; they are matched point-to-cylinder, so a sparser wall in
+        the map loses nothing).  A random draw (seeded by the keyframe time)
+        stays on the wall with its noise as it is: a voxel's centroid lies
+        inside a curved wall, and a rule such as "the first in key order"
+        picks, on the top wall, the points that noise pushed inwards and on the
+        bottom wall those pushed outwards, which shifts the registration by
+        millimetres.
         """
-        on_wall = (
-            keyframe.wall_mask[use] if keyframe.fit is not None else np.zeros(len(points), bool)
-        )
-        wall = points[on_wall]
+        wall = np.flatnonzero(on_wall)
         wall = wall[np.random.default_rng(keyframe.t_ns).permutation(len(wall))]
-        wall = wall[first_per_voxel(wall, self.cfg.source_voxel_m)]
-        return np.vstack([wall, points[~on_wall]]), len(wall)
+        wall = wall[first_per_voxel(points[wall], self.cfg.source_voxel_m)]
+        return np.sort(np.concatenate([wall, np.flatnonzero(~on_wall)]))
 
 
 def _cylinder_covariance(fit: LocalPipeFit) -> FloatArray:

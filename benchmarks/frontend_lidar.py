@@ -129,12 +129,14 @@ def main() -> None:
         )
         err = invert(T_true) @ kf.registration.T_target_source
         xi = np.concatenate([so3_log(err[:3, :3]), err[:3, 3]])
-        cov = np.linalg.inv(kf.registration.information)
-        z.append((xi / np.sqrt(np.diag(cov)), float(xi @ kf.registration.information @ xi)))
+        reg = kf.registration
+        z_eig = reg.eigenvectors.T @ xi * np.sqrt(np.clip(reg.eigenvalues, 0.0, None))
+        z.append((z_eig, float(xi @ reg.information @ xi)))
     if z:
         rms = np.sqrt(np.mean([zz[0] ** 2 for zz in z], axis=0))
         print(
-            f"  registration error / claimed sigma, rms over {len(z)} pairs [rx ry rz tx ty tz]: {np.round(rms, 1)}"
+            f"  registration error / claimed sigma along the information's eigen-directions, "
+            f"weakest to strongest, rms over {len(z)} pairs: {np.round(rms, 1)}"
         )
         print(f"  NEES mean {np.mean([zz[1] for zz in z]):.1f} (6 if the information were right)")
 

@@ -9,24 +9,45 @@ The recipe for each scan (``LidarFrontend.add_scan``):
 
 and for each keyframe that closes:
 
-4. voxelise in the base frame at the keyframe time and drop the voxels
-   whose coarser voxel (``sor_voxel_m``) is a statistical outlier among the
-   coarse voxels,
-5. fit the local pipe and label the points (wall, off-axis surface, debris,
-   beyond the end); predict each point's radial noise from its range and
-   incidence on the fitted wall,
-6. register the non-debris, non-beyond-end points by point-to-plane ICP
-   against the local map of the previous keyframes, seeded by the predicted
-   relative pose, giving ``T_prev_curr`` and its 6×6 information; the Tukey
-   kernel is ``frontend.lidar.robust_kernel_m`` for the first registration and
-   then ``min(robust_kernel_m, 4.685 σ̂)`` with σ̂ the previous registration's
-   robust residual scale (1.4826 · MAD over all its correspondences; the
-   kernel-weighted σ would shrink the kernel keyframe after keyframe),
-7. add the keyframe to the local map at that relative pose.
+4. voxelise in the base frame at the keyframe time (centroids for the
+   keyframe's points, one random measured point per voxel for registration)
+   and drop statistical outliers among the voxels (``sor_voxel_m`` > 0 judges
+   coarser voxels instead: faster, but it kept outliers that cost NEES on lab),
+5. fit the local pipe (on at most ``fit_max_points``) and label the points
+   (wall, off-axis surface, debris, beyond the end); predict each point's
+   radial noise from its range and incidence on the fitted wall,
+6. register the non-debris, non-beyond-end points (the wall thinned to one
+   random point per ``source_voxel_m``) against the local map of the previous
+   keyframes, seeded by the predicted relative pose
+   (:func:`pipeslam.frontend.registration.register`): fitted-wall points are
+   matched point-to-cylinder against the map keyframes' cylinders (with
+   exact radial normals, a radius offset per cylinder, and the cylinders'
+   fit covariance), other surface point-to-plane against PCA normals fixed
+   when its keyframe entered the map, corrected to the ring shapes of a pipe
+   (:func:`_snap_to_pipe`); the Tukey kernel is ``robust_kernel_m`` for the
+   first registration and then ``min(robust_kernel_m, 4.685 σ̂)`` with σ̂ the
+   previous registration's robust residual scale (1.4826 · MAD over all its
+   correspondences; the kernel-weighted σ would shrink the kernel keyframe
+   after keyframe),
+7. add the thinned keyframe, its normals and its cylinder to the local map
+   at that relative pose.
 
 ``poses_at(t_ns: (K,) int64) -> (K, 4, 4)`` returns the predicted
 ``T_odom_base`` (encoder + IMU dead reckoning) at any times; the extrinsic
 ``T_base_lidar`` is ``config.lidar.extrinsic.T_base_sensor``.
+
+Performance (``benchmarks/frontend_lidar.py``, lab seed 1, 2 % travel
+over-count; CPU ms per keyframe of about 10 frames / 96k raw points, and in
+units of the benchmark's fixed baseline workload timed in the same process):
+the previous version spent 710 ms (60 baselines): outlier removal on every
+raw scan 214, ICP with PCA normals re-estimated over the whole map every
+keyframe 330, local fit 86.  Now about 250–290 ms (21–24 baselines, 2.5×
+faster): outlier removal once on the voxelised keyframe 55–90, local fit on
+5000 points 30–40, ICP 40–70 (a few thousand thinned wall points matched to
+cylinders; map normals computed once per keyframe), deskew 20, voxelising
+11.  That is about 4 times real time on this shared 2-core machine, not the
+20 times issue 7 asks for; what is left is numpy work over every raw point
+(deskew, aggregation, voxelising) and the k-NN statistics.
 """
 
 from __future__ import annotations
@@ -161,10 +182,10 @@ class LidarFrontend:
         picked = agg.points_base[_random_per_voxel(inverse, len(points), agg.t_ns)]
         counts = np.bincount(inverse, minlength=len(points)).astype(float)
         range_m = np.bincount(inverse, agg.range_m, len(points)) / counts
-        ray = np.column_stack(
+        ray_sum: FloatArray = np.column_stack(
             [np.bincount(inverse, agg.ray_base[:, k], len(points)) for k in range(3)]
-        )
-        ray /= np.maximum(np.linalg.norm(ray, axis=1, keepdims=True), 1e-12)
+        ).astype(float)
+        ray = ray_sum / np.maximum(np.linalg.norm(ray_sum, axis=1, keepdims=True), 1e-12)
         if cfg.sor_enabled:  # outlier removal on the voxelised keyframe (lidar_preprocess, step 3)
             coarse, parent = voxel_downsample_indexed(points, cfg.sor_voxel_m)
             keep = statistical_outlier_mask(coarse, cfg.sor_neighbors, cfg.sor_std_ratio)[parent]

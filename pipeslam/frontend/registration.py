@@ -1,12 +1,20 @@
-"""Point-to-plane ICP with an honest 6×6 information matrix, and the local map it aligns to.
+"""Robust point-to-plane / point-to-cylinder ICP with an honest 6×6 information matrix.
 
-The alignment itself is open3d's ``registration_icp`` with
-``TransformationEstimationPointToPlane`` and a Tukey robust kernel: it is a
-compiled, multi-threaded Gauss-Newton on exactly the cost whose Hessian we
-report, it takes an arbitrary target cloud (the local map below is a plain
-voxelised cloud of the last few keyframes' wall points), and its kernel is
-configurable.  kiss-icp's voxel map was not used for this: its registration is
-point-to-point, and it returns neither correspondences nor a Hessian.
+The alignment is an iteratively reweighted Gauss–Newton written here
+(:func:`_gauss_newton`), not open3d's ``registration_icp``: a pipe's cost is
+flat along its axis and about it, and open3d's undamped solve slid the pose
+decimetres along those directions from a perfect start; here a weak prior
+towards the prediction (``prior_sigma_m``, ``prior_sigma_rad``, not part of the
+reported information) keeps the unobserved directions where the prediction
+put them.  Correspondences are nearest neighbours (scipy ``cKDTree``, built once
+per registration) within ``max_correspondence_m`` among target points of the
+source point's own label.  Target points that lie on a fitted cylinder are
+measured against the cylinder itself (``r = ρ − R − dR_c``, one radius offset
+``dR_c`` estimated per cylinder): the tangent plane at the nearest target
+point tilts against the cylinder by the angle between the points about the
+axis and fakes roll information, and a noisy target makes the cost ripple
+along the axis.  kiss-icp's voxel map was not used: its registration is
+point-to-point and returns neither correspondences nor a Hessian.
 
 The information is computed here, not taken from open3d (whose
 ``get_information_matrix_from_point_clouds`` is point-to-point and hides a
@@ -23,9 +31,9 @@ The textbook information ``H / σ̂²`` assumes independent residuals; they are
 not: source points that meet the same noisy target points, or the same
 target normal estimated from one neighbourhood, share its error, and the
 wall's small real deviations from the model are shared by whole patches.
-On the lab mission this made ``H / σ̂²`` claim 13–17 times too little error
-(NEES ≈ 600).  The covariance is therefore the cluster-robust ("sandwich")
-estimate of the Gauss–Newton solution ``δ = −H⁻¹ Σ w_i J_iᵀ ε_i``: with the
+On the lab mission the previous ``H / σ̂²`` (with PCA normals everywhere)
+claimed 13–17 times too little error (NEES ≈ 600).  The covariance is
+therefore the cluster-robust ("sandwich") estimate of the Gauss–Newton solution ``δ = −H⁻¹ Σ w_i J_iᵀ ε_i``: with the
 target space cut into cubes of ``patch_m`` (patches ``g``, ``G`` of them),
 each patch's score ``s_g = Σ_{i∈g} w_i J_iᵀ r_i`` and
 ``M = G/(G−1) · Σ_g s_g s_gᵀ``,
@@ -34,6 +42,15 @@ each patch's score ``s_g = Σ_{i∈g} w_i J_iᵀ r_i`` and
 
 Errors correlated within a patch count once per patch, not once per point;
 for independent residuals ``M → σ² H`` and the textbook ``H / σ²`` returns.
+Two terms that the residuals cannot show are added to ``M``: the target
+cylinders' own fit errors (``cylinder_covariances``, Censi's measurement
+term ``B C Bᵀ``) and an offset shared by all point-to-plane residuals
+(``plane_bias_rel``).  The radius offsets are marginalised (Schur
+complement) from the information.  Measured (seeded Monte-Carlo,
+``tests/frontend/test_lidar_consistency.py``; ``benchmarks/frontend_lidar.py``):
+NEES mean 4–8 on a straight synthetic pipe for range noise 2–20 mm, 4–9 on
+lab (3 seeds); 14–22 at joints (median 3–12; a few pairs are overconfident about the
+axial slide and roll).
 Honest normals matter as much: a normal tilted by noise gives a straight
 pipe's wall a spurious axial component, i.e. information along the axis the
 wall does not hold.  :class:`LocalMap` therefore takes the normals of each
@@ -47,16 +64,23 @@ receives them as they are.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from pipeslam.errors import EstimationError, InputError
+from pipeslam.frontend.icp_information import Registration, _information
+from pipeslam.frontend.icp_terms import (
+    _check_labels,
+    _check_weight,
+    _correspondences,
+    _normal_equations,
+    _Surfaces,
+    _Target,
+)
 from pipeslam.frontend.lidar_preprocess import voxel_downsample
 from pipeslam.frontend.local_map import LocalMap, estimate_normals
-from pipeslam.geometry import so3_exp, so3_log, transform_points
+from pipeslam.geometry import so3_exp, so3_log
 
 __all__ = [
     "LocalMap",
@@ -69,36 +93,6 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 _TUKEY_95 = 4.685  # Tukey biweight constant for 95 % efficiency, in residual sigmas
-
-
-@dataclass(frozen=True, slots=True)
-class Registration:
-    """The result of one point-to-plane ICP.
-
-    ``T_target_source`` (4, 4) maps source points into the target frame;
-    ``information`` (6, 6) in ``[rx ry rz tx ty tz]`` for ``T · Exp(δ)``;
-    ``eigenvalues`` (6,) ascending and ``eigenvectors`` (6, 6) (column ``k``
-    belongs to ``eigenvalues[k]``) of ``information``; ``rmse_m`` the
-    point-to-plane RMS of the correspondences; ``fitness`` the share of source
-    points with a correspondence; ``converged`` whether one more Gauss-Newton
-    step would lower the cost by less than one unit of χ² (Newton decrement
-    ``gᵀ (H + P)⁻¹ g / σ̂² < 1``, ``P`` the solve's prior); ``n_patches`` the independent patches the
-    information was counted over; ``residual_mad_m`` the robust residual
-    scale ``1.4826 · median |r_i|`` over all correspondences, free of the
-    kernel (``residual_sigma_m`` is weighted by it, and shrinks with it).
-    """
-
-    T_target_source: FloatArray
-    information: FloatArray
-    eigenvalues: FloatArray
-    eigenvectors: FloatArray
-    rmse_m: float
-    n_correspondences: int
-    fitness: float
-    converged: bool
-    residual_sigma_m: float
-    n_patches: int = 0
-    residual_mad_m: float = 0.0
 
 
 def _check_points(points: NDArray, name: str) -> FloatArray:
@@ -237,157 +231,12 @@ def register(
     )
 
 
-@dataclass(frozen=True, slots=True)
-class _Surfaces:
-    """Target points on cylinders: ``index`` (M,) row of ``cylinders`` (K, 7) or −1."""
-
-    index: NDArray[np.int64]
-    cylinders: FloatArray
-    covariances: FloatArray
-
-    @staticmethod
-    def check(
-        index: NDArray | None,
-        cylinders: NDArray | None,
-        n_target: int,
-        covariances: NDArray | None = None,
-    ) -> _Surfaces:
-        if index is None or cylinders is None:
-            return _Surfaces(
-                np.full(n_target, -1, dtype=np.int64), np.zeros((0, 7)), np.zeros((0, 7, 7))
-            )
-        idx = np.asarray(index, dtype=np.int64)
-        cyl = np.asarray(cylinders, dtype=float)
-        if idx.shape != (n_target,):
-            raise InputError(f"cylinder_index: expected shape ({n_target},), got {idx.shape}")
-        if cyl.ndim != 2 or cyl.shape[1] != 7:
-            raise InputError(f"cylinders: expected shape (K, 7), got {cyl.shape}")
-        if idx.size and (idx.max() >= len(cyl) or idx.min() < -1):
-            raise InputError(f"cylinder_index: values must lie in [-1, {len(cyl) - 1}]")
-        cov = np.zeros((len(cyl), 7, 7)) if covariances is None else np.asarray(covariances)
-        if cov.shape != (len(cyl), 7, 7):
-            raise InputError(
-                f"cylinder_covariances: expected shape ({len(cyl)}, 7, 7), got {cov.shape}"
-            )
-        return _Surfaces(idx, cyl, cov)
-
-
-@dataclass(frozen=True, slots=True)
-class _Target:
-    """Target points, normals, cylinders, and one KD-tree per label (with the rows it holds)."""
-
-    points: FloatArray
-    normals: FloatArray
-    surfaces: _Surfaces
-    trees: dict[int, tuple[cKDTree, NDArray[np.int64]]]
-
-    @staticmethod
-    def build(
-        points: FloatArray, normals: FloatArray, surfaces: _Surfaces, labels: NDArray[np.int64]
-    ) -> _Target:
-        trees = {}
-        for label in np.unique(labels):
-            rows = np.flatnonzero(labels == label)
-            trees[int(label)] = (cKDTree(points[rows]), rows)
-        return _Target(points, normals, surfaces, trees)
-
-
-def _check_labels(labels: NDArray | None, n: int, name: str) -> NDArray[np.int64]:
-    if labels is None:
-        return np.zeros(n, dtype=np.int64)
-    out = np.asarray(labels, dtype=np.int64)
-    if out.shape != (n,):
-        raise InputError(f"{name}: expected shape ({n},), got {out.shape}")
-    return out
-
-
-@dataclass(frozen=True, slots=True)
-class _Matches:
-    """Correspondences: source ``p`` (K, 3), target point ``q`` and normal ``n`` (K, 3), ``cylinder`` (K,)."""
-
-    p: FloatArray
-    q: FloatArray
-    n: FloatArray
-    cylinder: NDArray[np.int64]
-
-
-def _correspondences(
-    src: FloatArray,
-    labels: NDArray[np.int64],
-    target: _Target,
-    T: FloatArray,
-    max_correspondence_m: float,
-) -> _Matches:
-    """Source points with their target point and normal within the gate.
-
-    The target point and normal are the nearest target point's, or for a
-    point on a cylinder the moved source point's projection on that cylinder
-    (at its fitted radius) and its radial direction.
-    """
-    moved = transform_points(T, src)
-    idx = np.full(len(src), -1)
-    for label, (tree, rows) in target.trees.items():
-        mine = np.flatnonzero(labels == label)
-        dist, near = tree.query(moved[mine], distance_upper_bound=max_correspondence_m)
-        ok = np.isfinite(dist)
-        idx[mine[ok]] = rows[near[ok]]
-    found = idx >= 0
-    if found.sum() < 7:
-        raise EstimationError(
-            f"registration: only {int(found.sum())} correspondences within "
-            f"{max_correspondence_m} m, cannot estimate 6 degrees of freedom"
-        )
-    idx = idx[found]
-    q, n = target.points[idx], target.normals[idx]
-    cyl = target.surfaces.index[idx]
-    on = cyl >= 0
-    if on.any():
-        c = target.surfaces.cylinders[cyl[on]]
-        rel = moved[found][on] - c[:, :3]
-        axial = np.einsum("ij,ij->i", rel, c[:, 3:6])
-        radial = rel - axial[:, None] * c[:, 3:6]
-        radial /= np.maximum(np.linalg.norm(radial, axis=1, keepdims=True), 1e-12)
-        q, n = q.copy(), n.copy()
-        q[on] = c[:, :3] + axial[:, None] * c[:, 3:6] + c[:, 6:7] * radial
-        n[on] = radial
-    return _Matches(src[found], q, n, cyl)
-
-
-def _normal_equations(
-    m: _Matches, T: FloatArray, dR: FloatArray, robust_kernel_m: float
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Residuals r, Tukey weights w, Jacobian J (K, 6 + C), ``H = JᵀWJ`` and ``g = JᵀWr``.
-
-    Parameters: the pose perturbation ``δ`` (6) and the radius offsets ``dR``
-    (C,) of the target cylinders; ``r_i = n_iᵀ (T p_i − q_i) − dR_c`` for a
-    point on cylinder ``c``, whose Jacobian column is −1.
-    """
-    on = m.cylinder >= 0
-    r = np.einsum("ij,ij->i", m.n, transform_points(T, m.p) - m.q)
-    r[on] -= dR[m.cylinder[on]]
-    w = np.clip(1.0 - (r / robust_kernel_m) ** 2, 0.0, None) ** 2
-    a = m.n @ T[:3, :3]  # rows a_i = Rᵀ n_i
-    E = np.zeros((len(r), len(dR)))
-    E[np.flatnonzero(on), m.cylinder[on]] = -1.0
-    J = np.hstack([np.cross(m.p, a), a, E])
-    Jw = J * w[:, None]
-    return r, w, J, Jw.T @ J, Jw.T @ r
-
-
 def _retract(T: FloatArray, delta: FloatArray) -> FloatArray:
     """``T · (Exp(ω), v)``: rotate by ``Exp(ω)`` on the right and move by ``R v``."""
     out = T.copy()
     out[:3, :3] = T[:3, :3] @ so3_exp(delta[:3])
     out[:3, 3] = T[:3, 3] + T[:3, :3] @ delta[3:]
     return out
-
-
-def _check_weight(w: FloatArray, n_correspondences: int) -> None:
-    if w.sum() <= 6.0:
-        raise EstimationError(
-            f"registration: only {n_correspondences} correspondences within the gate "
-            f"(weight {w.sum():.1f}), cannot estimate 6 degrees of freedom"
-        )
 
 
 def _gauss_newton(
@@ -430,102 +279,6 @@ def _gauss_newton(
         if np.abs(delta).max() < 1e-7:
             break
     return T, dR
-
-
-def _patch_scores(q: FloatArray, scores: FloatArray, patch_m: float) -> FloatArray:
-    """Sum of the rows of ``scores`` (K, P) per cube of edge ``patch_m`` holding ``q`` (K, 3)."""
-    keys = np.floor(q / patch_m).astype(np.int64)
-    keys -= keys.min(axis=0)
-    extent = keys.max(axis=0) + 1
-    linear = (keys[:, 0] * extent[1] + keys[:, 1]) * extent[2] + keys[:, 2]
-    _, inverse = np.unique(linear, return_inverse=True)
-    inverse = inverse.ravel()
-    n_patches = int(inverse.max()) + 1
-    return np.stack(
-        [np.bincount(inverse, scores[:, k], n_patches) for k in range(scores.shape[1])], axis=1
-    )
-
-
-def _cylinder_term(
-    m: _Matches,
-    T: FloatArray,
-    J: FloatArray,
-    w: FloatArray,
-    surfaces: _Surfaces,
-    seen: NDArray[np.bool_],
-) -> FloatArray:
-    """``Σ_c B_c C_c B_cᵀ``: the target cylinders' own errors in score space (P, P)."""
-    out = np.zeros((J.shape[1], J.shape[1]))
-    moved = transform_points(T, m.p)
-    for c in np.flatnonzero(seen[6:]):
-        on = (m.cylinder == c) & (w > 0)
-        cov = surfaces.covariances[c]
-        if not on.any() or not np.any(cov):
-            continue
-        axis_point, d = surfaces.cylinders[c, :3], surfaces.cylinders[c, 3:6]
-        s = (moved[on] - axis_point) @ d
-        dr = np.hstack([-m.n[on], -s[:, None] * m.n[on]])  # ∂r/∂[P₀, d]
-        B = (J[on] * w[on, None]).T @ dr
-        out += B @ cov[:6, :6] @ B.T
-    return out
-
-
-def _information(
-    m: _Matches,
-    T: FloatArray,
-    dR: FloatArray,
-    n_source: int,
-    robust_kernel_m: float,
-    patch_m: float,
-    prior: FloatArray,
-    plane_bias_rel: float,
-    surfaces: _Surfaces,
-) -> Registration:
-    """The registration at ``T``: sandwich information of the pose, radius offsets marginalised."""
-    r, w, J, H, g = _normal_equations(m, T, dR, robust_kernel_m)
-    _check_weight(w, len(m.p))
-    sigma2 = float(np.sum(w * r**2) / (w.sum() - 6.0))
-    if sigma2 <= 0.0:
-        raise EstimationError(
-            "registration: residuals are exactly zero, the information is unbounded"
-        )
-    seen = np.concatenate([np.ones(6, bool), np.diag(H)[6:] > 0])  # cylinders met
-    H, g, prior, J = H[np.ix_(seen, seen)], g[seen], prior[seen], J[:, seen]
-    used = w > 0
-    s_g = _patch_scores(m.q[used], J[used] * (w * r)[used, None], patch_m)
-    n_patches = len(s_g)
-    if n_patches <= len(H):
-        raise EstimationError(
-            f"registration: the correspondences fall in only {n_patches} patches of "
-            f"{patch_m} m, too few to estimate their correlation"
-        )
-    M = (n_patches / (n_patches - 1.0)) * (s_g.T @ s_g)
-    plane = used & (m.cylinder < 0)
-    if plane_bias_rel > 0.0 and plane.any():  # a shared offset b of the plane residuals
-        sigma_b = plane_bias_rel * 1.4826 * float(np.median(np.abs(r[plane])))
-        B = (J[plane] * w[plane, None]).sum(axis=0)  # score per unit b
-        M = M + sigma_b**2 * np.outer(B, B)
-    M = M + _cylinder_term(m, T, J[:, : len(H)], w, surfaces, seen)
-    full = H @ np.linalg.solve(M, H)
-    # marginal information of the pose: Schur complement of the radius offsets
-    information = full[:6, :6] - full[:6, 6:] @ np.linalg.solve(full[6:, 6:], full[6:, :6])
-    information = 0.5 * (information + information.T)
-    eigenvalues, eigenvectors = np.linalg.eigh(information)
-    step = np.linalg.solve(H + np.diag(prior), g)  # the step the iteration would take next
-    decrement = float(g @ step) / sigma2
-    return Registration(
-        T_target_source=T,
-        information=information,
-        eigenvalues=eigenvalues,
-        eigenvectors=eigenvectors,
-        rmse_m=float(np.sqrt(np.mean(r**2))),
-        n_correspondences=len(m.p),
-        fitness=len(m.p) / n_source,
-        converged=decrement < 1.0,
-        residual_sigma_m=float(np.sqrt(sigma2)),
-        n_patches=n_patches,
-        residual_mad_m=float(1.4826 * np.median(np.abs(r))),
-    )
 
 
 def register_coarse_to_fine(

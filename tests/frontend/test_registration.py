@@ -178,3 +178,58 @@ def test_local_map_keeps_points_in_the_newest_frame():
     np.testing.assert_allclose(got, expected[np.lexsort(expected.T)], atol=1e-9)
     with pytest.raises(InputError, match="T_prev_new is required"):
         local.add_keyframe(expected)
+
+
+def _cylinder_cloud(rng, n=4000, radius=0.3, sigma=0.001):
+    s = rng.uniform(0.3, 3.0, n)
+    phi = rng.uniform(0.0, 2 * np.pi, n)
+    r = radius + rng.normal(0.0, sigma, n)
+    return np.column_stack([s, r * np.cos(phi), r * np.sin(phi)])
+
+
+def test_point_to_cylinder_recovers_the_offset_and_leaves_the_axis_unseen():
+    rng = np.random.default_rng(7)
+    tgt, src_world = _cylinder_cloud(rng), _cylinder_cloud(rng)
+    T_true = make_transform(matrix_from_rpy([0.0, 0.002, -0.003]), [0.02, 0.004, -0.003])
+    src = transform_points(invert(T_true), src_world)
+    normals = tgt * [0.0, 1.0, 1.0] / np.linalg.norm(tgt[:, 1:], axis=1)[:, None]
+    cylinder = np.array([[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.3]])
+    reg = register(
+        src,
+        tgt,
+        np.eye(4),
+        normals_target=normals,
+        cylinder_index=np.zeros(len(tgt), int),
+        cylinders=cylinder,
+        max_correspondence_m=0.05,
+        robust_kernel_m=0.02,
+        max_iterations=30,
+    )
+    err = invert(T_true) @ reg.T_target_source
+    # across the axis and its direction: recovered to the noise level (1 mm over 4000 points)
+    assert np.all(np.abs(err[1:3, 3]) < 2e-4)
+    assert np.all(np.abs(so3_log(err[:3, :3])[1:]) < 1e-4)  # pitch and yaw
+    # along the axis and about it nothing is seen: the prediction stays, with ~no information
+    assert abs(reg.T_target_source[0, 3]) < 1e-3
+    weak = reg.eigenvectors[:, :2]
+    assert np.linalg.norm(weak.T @ [0, 0, 0, 1.0, 0, 0]) > 0.99
+    assert np.linalg.norm(weak.T @ [1.0, 0, 0, 0, 0, 0]) > 0.99
+    assert reg.eigenvalues[-1] / max(reg.eigenvalues[1], 1e-30) > 1e6
+
+
+def test_register_rejects_mismatched_surfaces_and_labels():
+    pts = _cylinder_cloud(np.random.default_rng(3), n=200)
+    kwargs = {"max_correspondence_m": 0.05, "robust_kernel_m": 0.02, "max_iterations": 3}
+    normals = np.tile([0.0, 0.0, 1.0], (len(pts), 1))
+    with pytest.raises(InputError, match=r"cylinder_index: expected shape \(200,\)"):
+        register(
+            pts,
+            pts,
+            np.eye(4),
+            normals_target=normals,
+            cylinder_index=np.zeros(5, int),
+            cylinders=np.zeros((1, 7)),
+            **kwargs,
+        )
+    with pytest.raises(InputError, match=r"labels_source: expected shape \(200,\)"):
+        register(pts, pts, np.eye(4), normals_target=normals, labels_source=np.zeros(3), **kwargs)

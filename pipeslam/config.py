@@ -153,7 +153,7 @@ class LidarFrontendConfig(_Section):
         0.1, gt=0.0, description="ICP residuals within one cube of this edge count as one correlated patch"
     )
     feature_bias_rel: float = Field(
-        0.3, ge=0.0, description="ICP information: 1-sigma shared offset of off-wall residuals, in their robust scale"
+        1.0, ge=0.0, description="ICP information: 1-sigma shared offset of off-wall residuals, in their robust scale"
     )
     source_voxel_m: float = Field(
         0.03, ge=0.0, description="fitted-wall points registered: thinned to this voxel (0 = all)"

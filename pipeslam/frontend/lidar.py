@@ -364,7 +364,10 @@ def _snap_to_pipe(normals: FloatArray, points: FloatArray, fit: LocalPipeFit) ->
     directions at the point and ``δ = _SNAP_DEG``: a tangential component
     below ``sin δ`` is dropped (a ring has none; an opening's side wall has a
     large one and keeps it); then a normal within ``δ`` of ``a`` becomes
-    ``±a``, and one within ``δ`` of the ``ρ`` plane's perpendicular becomes ``±ρ``.
+    ``±a`` (a face), and one within ``δ`` of ``±ρ`` becomes zero, i.e. no normal
+    (a gap's floor: its tangent plane at the target point fakes roll
+    information as a wall's would, and the radial direction is the fitted
+    wall's business).
     """
     d = fit.direction_base
     radial = radial_normals(points, fit.point_base, d)
@@ -378,9 +381,7 @@ def _snap_to_pipe(normals: FloatArray, points: FloatArray, fit: LocalPipeFit) ->
     axial = ring & (np.abs(along) >= np.cos(np.radians(_SNAP_DEG)))
     out[axial] = np.sign(along[axial])[:, None] * d
     across = ring & (np.abs(along) <= np.sin(np.radians(_SNAP_DEG)))
-    out[across] = (
-        np.sign(np.einsum("ij,ij->i", out[across], radial[across]))[:, None] * radial[across]
-    )
+    out[across] = 0.0
     return out
 
 

@@ -49,8 +49,8 @@ term ``B C Bᵀ``) and an offset shared by all point-to-plane residuals
 complement) from the information.  Measured (seeded Monte-Carlo,
 ``tests/frontend/test_lidar_consistency.py``; ``benchmarks/frontend_lidar.py``):
 NEES mean 4–8 on a straight synthetic pipe for range noise 2–20 mm, 4–9 on
-lab (3 seeds); 14–22 at joints (median 3–12; a few pairs are overconfident about the
-axial slide and roll).
+lab (3 seeds); at joints 3 (2 mm noise), 14–21 (5 mm; median 8–13, a few
+pairs overconfident about the axial slide), 12 (20 mm).
 Honest normals matter as much: a normal tilted by noise gives a straight
 pipe's wall a spurious axial component, i.e. information along the axis the
 wall does not hold.  :class:`LocalMap` therefore takes the normals of each

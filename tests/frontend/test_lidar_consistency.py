@@ -56,8 +56,8 @@ def test_registration_nees_is_consistent_in_a_straight_pipe():
 
 @pytest.mark.xfail(
     strict=True,
-    reason="at joints a few pairs are overconfident about the axial slide and roll (NEES 70-110): "
-    "the joint faces are small, and which noisy points are labelled off the wall depends on the viewpoint",
+    reason="at joints (5 mm noise) NEES mean 14-21, median 8-13: a few pairs are overconfident "
+    "about the axial slide; which noisy joint-face points are labelled off the wall depends on the viewpoint",
 )
 def test_registration_nees_is_consistent_at_joints():
     world = straight_pipe(radius=RADIUS, joints=(1.0, 1.5, 2.0), gap_depth=0.03, gap_width=0.05)

@@ -36,18 +36,20 @@ and for each keyframe that closes:
 ``T_odom_base`` (encoder + IMU dead reckoning) at any times; the extrinsic
 ``T_base_lidar`` is ``config.lidar.extrinsic.T_base_sensor``.
 
-Performance (``benchmarks/frontend_lidar.py``, lab seed 1, 2 % travel
-over-count; CPU ms per keyframe of about 10 frames / 96k raw points, and in
-units of the benchmark's fixed baseline workload timed in the same process):
-the previous version spent 710 ms (60 baselines): outlier removal on every
-raw scan 214, ICP with PCA normals re-estimated over the whole map every
-keyframe 330, local fit 86.  Now about 250–290 ms (21–24 baselines, 2.5×
-faster): outlier removal once on the voxelised keyframe 55–90, local fit on
-5000 points 30–40, ICP 40–70 (a few thousand thinned wall points matched to
-cylinders; map normals computed once per keyframe), deskew 20, voxelising
-11.  That is about 4 times real time on this shared 2-core machine, not the
-20 times issue 7 asks for; what is left is numpy work over every raw point
-(deskew, aggregation, voxelising) and the k-NN statistics.
+Performance (``benchmarks/frontend_lidar.py --scans 150``: lab seed 1, 2 %
+travel over-count, 14 keyframes of about 10 frames / 77k raw points; CPU
+time, and in units of the benchmark's fixed baseline workload timed in the
+same process, since the machine is shared).  Previous version: 740 ms per
+second of data (12.2 baselines): outlier removal on every raw scan 157 ms
+per keyframe, ICP with PCA normals re-estimated over the whole map at every
+keyframe 426, local fit 58.  Now: 236 ms per second of data (3.9 baselines,
+3.1× faster): outlier removal once on the voxelised keyframe 49, ICP 46 (a
+few thousand thinned wall points matched point-to-cylinder; map normals
+computed once per keyframe), local fit on 5000 points 22, deskew 23,
+voxelising 15, and about 80 ms of aggregation, voxel draws and map upkeep.
+That is about 4 times faster than real time on this shared 2-core machine,
+not the 20 times issue 7 asks for: what is left is numpy work over every
+raw point and the k-nearest-neighbour statistics.
 """
 
 from __future__ import annotations

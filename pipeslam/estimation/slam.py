@@ -9,15 +9,22 @@ the smoother differs, :mod:`pipeslam.estimation.smoother`):
    ``S(0)`` (custom factor, robust kernel so a slip becomes an outlier), and
    the IMU's relative rotation (built-in rotation-only between factor);
 3. the IMU's gravity direction: a built-in ``AttitudeFactorPose3``;
-4. LiDAR only: point-to-plane ICP of the keyframe's wall points against the
-   local map, as a ``BetweenFactorPose3`` with the registration's information
-   (weak along the axis and about it in a straight pipe, left weak);
+4. LiDAR only: ICP of the keyframe's wall points against the local map, as a
+   ``BetweenFactorPose3`` with the registration's information; where the
+   axis is fitted only its axial and roll part is kept (the cylinder factors
+   hold the rest of the same wall, :mod:`pipeslam.factors.icp_blind`), and
+   its axial information is divided by the robust scale of its recent
+   disagreement with the encoder (an overconfident registration that slides
+   along a featureless pipe loses its weight);
 5. the keyframe's local cylinder fit ties the pose to the current pipe piece's
-   axis frame ``A(j)`` and radius ``R(j)`` (built-in between + prior, free
-   along the axis and in roll); a new piece starts when the fitted axis turns
-   by more than ``estimator.piece_max_angle_deg`` or the piece grows longer
-   than ``estimator.piece_max_length_m``; consecutive pieces are joined by a
-   joint factor (origin on the previous axis, small deflection).
+   axis frame ``A(j)`` (exact axis-line factor, :mod:`pipeslam.factors.axis_line`,
+   with the fit's own 4×4 covariance plus the keyframe's frame misregistration)
+   and a prior on its radius ``R(j)``; a new piece starts when two consecutive
+   fits turn by more than ``estimator.piece_max_angle_deg`` and three of their
+   direction sigmas, or the piece grows longer than
+   ``estimator.piece_max_length_m``; consecutive pieces are joined by a joint
+   factor (origin on the previous axis, small deflection) or, across a bend,
+   by a coplanarity factor.
 
 Sensor data waits in a queue until the dead reckoning has reached its time,
 so deskew and keyframe poses never extrapolate.
@@ -498,7 +505,8 @@ class PipeSlam:
         points = [transform_points(T[i], kf.points_base) for i, kf in enumerate(self._keyframes)]
         pose_index = np.concatenate([np.full(len(p), i) for i, p in enumerate(points)])
         sigmas = [kf.sigma_m for kf in self._keyframes]
-        point_sigma = np.concatenate(sigmas) if all(s is not None for s in sigmas) else None
+        known = [s for s in sigmas if s is not None]
+        point_sigma: NDArray[np.float64] | None = np.concatenate(known) if len(known) == len(sigmas) else None
         self._pieces.remember(result.values)
         sigmas_r = {
             j: float(np.sqrt(result.covariances[R(j)][0, 0]))

@@ -59,7 +59,7 @@ from pipeslam.io import open_mission
 from pipeslam.io.atomic import write_json
 from pipeslam.pipeline import resolve_config
 from pipeslam.sim import load_scenario, simulate_mission, write_simulation
-from pipeslam.types import Message, Role
+from pipeslam.types import LidarScan, Message, RingFrame, Role
 
 
 def _clock() -> np.ndarray:
@@ -207,8 +207,8 @@ def run_benchmark(args: argparse.Namespace) -> dict[str, Any]:
         ring_dir, ring_cfg, ring_msgs, _ = _simulate(
             args.ring_scenario, args.travel, args.seed, Path(tmp)
         )
-        scans = [m.record for m in lidar_msgs if m.role == Role.LIDAR]
-        frames = [m.record for m in ring_msgs if m.role == Role.RING]
+        scans = [m.record for m in lidar_msgs if isinstance(m.record, LidarScan)]
+        frames = [m.record for m in ring_msgs if isinstance(m.record, RingFrame)]
         stage(
             "read LiDAR scan (per msg)",
             lambda: (_read_ms(lidar_dir, lidar_cfg, Role.LIDAR, args.repeats), len(scans)),

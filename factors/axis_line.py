@@ -37,12 +37,13 @@ import gtsam
 import numpy as np
 from numpy.typing import ArrayLike
 
+from pipeslam.cylinder import CylinderFit
 from pipeslam.errors import InputError
 from pipeslam.geometry import skew
 
 from ._common import pose_rt
 
-__all__ = ["axis_line_error", "make_axis_line_factor"]
+__all__ = ["axis_line_error", "axis_line_measurement", "make_axis_line_factor"]
 
 _SKEW_EX = skew(np.array([1.0, 0.0, 0.0]))
 _MIN_COS = 1e-3
@@ -123,3 +124,40 @@ def make_axis_line_factor(
         raise InputError("axis line covariance must be finite and positive definite")
     noise = gtsam.noiseModel.Gaussian.Covariance(0.5 * (cov + cov.T))
     return gtsam.CustomFactor(noise, [key_x, key_a], partial(axis_line_error, d, p, U))
+
+
+def axis_line_measurement(
+    fit: CylinderFit,
+    points: np.ndarray,
+    n_frames: int,
+    *,
+    sigma_scale: float = 1.0,
+    floor_direction_rad: float = 0.0,
+    floor_offset_m: float = 0.0,
+    jitter_m: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Basis (2, 3) ⟂ a cylinder fit's axis and the 4×4 covariance of [direction (rad), offset (m)] along it.
+
+    The fit's covariance of ``[Y0, Z0, R, φ, θ]`` is in its own frame
+    (columns ``[d, e₁, e₂]``), so rows ``e₁, e₂`` (re-orthogonalised against
+    the final direction) carry ``(φ, θ, Y0, Z0)``.  It is scaled by
+    ``sigma_scale²`` and the floors' variances are added.  Points ``points``
+    (N, 3) gathered from ``n_frames > 1`` frames placed by dead reckoning
+    inherit their lateral misregistration ``σ_j = jitter_m``, which the fit
+    cannot see: like a line fitted through n frames spread over the points'
+    axial span L, it adds ``σ_j²·12/(n L²)`` to the direction variance and
+    ``σ_j²/n`` to the offset variance.
+    """
+    d = fit.direction
+    e1 = fit.T_world_fit[:3, 1] - (fit.T_world_fit[:3, 1] @ d) * d
+    e1 /= np.linalg.norm(e1)
+    basis = np.vstack([e1, np.cross(d, e1)])
+    idx = [3, 4, 0, 1]
+    var_dir = floor_direction_rad**2
+    var_off = floor_offset_m**2
+    if n_frames > 1 and jitter_m > 0.0:
+        span = max(float(np.ptp(points[fit.inliers] @ d)), 1e-3)
+        var_dir += 12.0 * jitter_m**2 / (n_frames * span**2)
+        var_off += jitter_m**2 / n_frames
+    cov = fit.covariance[np.ix_(idx, idx)] * sigma_scale**2 + np.diag([var_dir, var_dir, var_off, var_off])
+    return basis, cov

@@ -41,13 +41,13 @@ import gtsam
 import numpy as np
 from numpy.typing import NDArray
 
-from pipeslam.config import EstimatorConfig, PipeslamConfig
+from pipeslam.config import PipeslamConfig
 from pipeslam.cylinder import CylinderFit, axis_frame, fit_cylinder
 from pipeslam.errors import EstimationError, InputError, PipeslamError
 from pipeslam.estimation.deadreckoning import DeadReckoning
 from pipeslam.estimation.pieces import Piece, PieceTracker
 from pipeslam.estimation.smoother import make_smoother
-from pipeslam.factors.axis_line import make_axis_line_factor
+from pipeslam.factors.axis_line import axis_line_measurement, make_axis_line_factor
 from pipeslam.factors.continuity import make_bend_factor, make_joint_factor
 from pipeslam.factors.cylinder import make_axis_gauge_factor
 from pipeslam.factors.icp import make_icp_factor
@@ -110,36 +110,6 @@ class _RingBucket:
     points_base: list[NDArray[np.float64]] = field(default_factory=list)
     wall: list[NDArray[np.bool_]] = field(default_factory=list)
     sigma: list[NDArray[np.float64]] = field(default_factory=list)
-
-
-def _line_measurement(
-    fit: CylinderFit, est: EstimatorConfig, points: NDArray[np.float64], n_frames: int
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Basis (2, 3) ⟂ the fitted axis and the 4×4 covariance of [direction (rad), offset (m)] along it.
-
-    The fit's covariance of ``[Y0, Z0, R, φ, θ]`` is in its own frame (columns
-    ``[d, e₁, e₂]``), so rows ``e₁, e₂`` (re-orthogonalised against the final
-    direction) carry ``(φ, θ, Y0, Z0)``; it is scaled by
-    ``axis_sigma_scale²`` and the floors' variances are added.  A keyframe
-    made of ``n_frames > 1`` frames (ring) placed by dead reckoning inherits
-    their lateral misregistration ``σ_j = keyframe_jitter_m``, which the fit
-    cannot see: like a line fitted through n frames spread over the points'
-    axial span L, it adds ``σ_j²·12/(n L²)`` to the direction variance and
-    ``σ_j²/n`` to the offset variance.
-    """
-    d = fit.direction
-    e1 = fit.T_world_fit[:3, 1] - (fit.T_world_fit[:3, 1] @ d) * d
-    e1 /= np.linalg.norm(e1)
-    basis = np.vstack([e1, np.cross(d, e1)])
-    idx = [3, 4, 0, 1]
-    var_dir = np.radians(est.axis_sigma_floor_deg) ** 2
-    var_off = est.axis_sigma_floor_m**2
-    if n_frames > 1 and est.keyframe_jitter_m > 0.0:
-        span = max(float(np.ptp(points[fit.inliers] @ d)), 1e-3)
-        var_dir += 12.0 * est.keyframe_jitter_m**2 / (n_frames * span**2)
-        var_off += est.keyframe_jitter_m**2 / n_frames
-    cov = fit.covariance[np.ix_(idx, idx)] * est.axis_sigma_scale**2 + np.diag([var_dir, var_dir, var_off, var_off])
-    return basis, cov
 
 
 class PipeSlam:
@@ -422,7 +392,10 @@ class PipeSlam:
             log.debug("keyframe %d: no axis factor, misfit %.1f of the point noise", k, misfit)
             self._last_fit = None
             return
-        basis, cov = _line_measurement(fit, est_cfg, points, n_frames)
+        basis, cov = axis_line_measurement(
+            fit, points, n_frames, sigma_scale=est_cfg.axis_sigma_scale, floor_direction_rad=np.radians(
+                est_cfg.axis_sigma_floor_deg), floor_offset_m=est_cfg.axis_sigma_floor_m, jitter_m=est_cfg.keyframe_jitter_m,
+        )
         sig_dir = float(np.sqrt(0.5 * (cov[0, 0] + cov[1, 1])))
         if not sig_dir <= np.radians(est_cfg.axis_max_sigma_deg):  # e.g. one ring while standing still
             log.debug("keyframe %d: no axis factor, direction sigma %.1f deg", k, np.degrees(sig_dir))

@@ -58,3 +58,23 @@ def test_offset_error_is_the_distance_at_the_fit_point() -> None:
 def test_rejects_a_basis_not_perpendicular() -> None:
     with pytest.raises(InputError, match="basis_base must be two orthonormal rows"):
         make_axis_line_factor(X(0), A(0), [1.0, 0, 0], [0, 0, 0], np.eye(3)[:2], np.eye(4))
+
+
+def test_measurement_from_a_fit_carries_its_covariance_and_the_jitter_term() -> None:
+    from pipeslam.cylinder import fit_cylinder
+    from pipeslam.factors.axis_line import axis_line_measurement
+
+    rng = np.random.default_rng(11)
+    n = 2000
+    x = rng.uniform(0.0, 0.05, n)
+    theta = rng.uniform(-np.pi, np.pi, n)
+    rho = 0.06 + rng.normal(0.0, 5e-5, n)
+    points = np.column_stack([x, rho * np.cos(theta), rho * np.sin(theta)])
+    fit = fit_cylinder(points, sigmas=np.full(n, 5e-5))
+    basis, cov = axis_line_measurement(fit, points, 1)
+    np.testing.assert_allclose(basis @ basis.T, np.eye(2), atol=1e-12)
+    np.testing.assert_allclose(basis @ fit.direction, 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.diag(cov)[[2, 3]], np.diag(fit.covariance)[[0, 1]], rtol=1e-9)
+    _, cov_j = axis_line_measurement(fit, points, 9, jitter_m=3e-4)
+    span = np.ptp(points @ fit.direction)
+    np.testing.assert_allclose(np.diag(cov_j - cov), [12 * 9e-8 / (9 * span**2)] * 2 + [9e-8 / 9] * 2, rtol=1e-9)

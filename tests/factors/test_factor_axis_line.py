@@ -61,8 +61,9 @@ def test_rejects_a_basis_not_perpendicular() -> None:
 
 
 def test_measurement_from_a_fit_carries_its_covariance_and_the_jitter_term() -> None:
-    from pipeslam.cylinder import fit_cylinder
     from pipeslam.factors.axis_line import axis_line_measurement
+
+    from pipeslam.cylinder import fit_cylinder
 
     rng = np.random.default_rng(11)
     n = 2000

@@ -52,6 +52,7 @@ estimator:
   first_pose_sigma_yaw_deg: 0.1
   encoder_kernel: cauchy
   icp_information_scale: 0.5
+  icp_check_keyframes: 15
   icp_cylinder_blind_only: true
   axis_window_m: [0.0, 1.5]
   axis_sigma_scale: 3.0

@@ -26,7 +26,12 @@ from numpy.typing import NDArray
 
 from pipeslam.errors import EstimationError
 from pipeslam.estimation.buffers import GrowingArray
-from pipeslam.geometry import make_transform, matrix_from_quaternion, quaternion_from_matrix, so3_exp
+from pipeslam.geometry import (
+    make_transform,
+    matrix_from_quaternion,
+    quaternion_from_matrix,
+    so3_exp,
+)
 from pipeslam.types import EncoderSample, ImuSample, Trajectory
 
 __all__ = ["DeadReckoning", "gravity_aligned_rotation", "nlerp_quaternions"]

@@ -34,6 +34,7 @@ def piece_diameter_errors(
     segment overlaps gets nulls and ``segments: []``.
     """
     straight = [p for p in pieces if p.get("kind") == "straight"]
+    segments = [s for s in segments if s.get("diameter_m") is not None]  # unmeasured segments
     if not straight:
         return []
     s0 = np.array([float(s["start_m"]) for s in segments], dtype=float)

@@ -24,9 +24,11 @@ __all__ = ["read_covariances", "read_json", "read_run", "read_truth"]
 COVARIANCE_STAMP_TOL_NS = 1_000_000
 _ITEM_FIELDS = {
     "anomalies": ("chainage_m",),
-    "segments": ("start_m", "end_m", "diameter_m"),
+    "segments": ("start_m", "end_m"),
     "pieces": ("start_m", "end_m", "diameter_m"),
 }
+#: fields that must be numbers where present but may be null (a segment no fit could measure)
+_NULLABLE_FIELDS = {"segments": ("diameter_m",)}
 _KINDS: dict[str, tuple[type, ...]] = {
     "a number": (int, float),
     "a list": (list,),
@@ -61,14 +63,15 @@ def read_json(
         if not isinstance(items, list):
             raise InputError(f"{path}: key '{key}' is not a list")
         for i, item in enumerate(items):
+            nullable = _NULLABLE_FIELDS.get(key, ())
             if (
                 not isinstance(item, dict)
                 or "kind" not in item
                 or not all(_is_number(item.get(f)) for f in fields)
+                or not all(item.get(f) is None or _is_number(item.get(f)) for f in nullable)
             ):
-                raise InputError(
-                    f"{path}: {key}[{i}] needs numbers {', '.join(fields)} and a 'kind'"
-                )
+                wanted = ", ".join([*fields, *(f"{f} (or null)" for f in nullable)])
+                raise InputError(f"{path}: {key}[{i}] needs numbers {wanted} and a 'kind'")
     return data
 
 

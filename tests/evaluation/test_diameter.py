@@ -50,3 +50,25 @@ def test_piece_takes_the_overlap_weighted_segments() -> None:
     assert first["precision_2sigma_m"] == pytest.approx(2 * np.sqrt(0.5) * 0.002)
     assert first["covered"] is False
     assert second["segments"] == [] and second["diameter_m"] is None and second["covered"] is None
+
+
+def test_a_segment_without_a_diameter_is_skipped_not_an_error(tmp_path) -> None:
+    """A baseline's map may leave a stretch unmeasured: report.json carries null there."""
+    import json
+
+    from pipeslam.evaluation.inputs import read_json
+
+    pieces = [{"index": 0, "kind": "straight", "start_m": 0.0, "end_m": 1.0, "diameter_m": 0.30}]
+    segments = [
+        {"kind": "straight", "start_m": -0.5, "end_m": 0.2, "diameter_m": None, "sigma_m": None},
+        {"kind": "straight", "start_m": 0.2, "end_m": 1.0, "diameter_m": 0.301, "sigma_m": 0.001},
+    ]
+    (row,) = piece_diameter_errors(segments, pieces)
+    assert row["diameter_m"] == pytest.approx(0.301)
+    path = tmp_path / "report.json"
+    path.write_text(json.dumps({"diameter": {}, "anomalies": [], "segments": segments}))
+    assert read_json(path, {"diameter": "an object", "anomalies": "a list"})["segments"][0]["diameter_m"] is None
+    segments[1]["diameter_m"] = "wide"
+    path.write_text(json.dumps({"diameter": {}, "anomalies": [], "segments": segments}))
+    with pytest.raises(Exception, match=r"segments\[1\] needs numbers start_m, end_m, diameter_m \(or null\)"):
+        read_json(path, {"diameter": "an object", "anomalies": "a list"})

@@ -6,7 +6,6 @@ import gtsam
 import numpy as np
 import pytest
 from factor_checks import assert_jacobians_match, random_pose
-
 from pipeslam.factors.encoder import make_encoder_factor
 from pipeslam.factors.keys import C, X
 from pipeslam.factors.wheel_calibration import (

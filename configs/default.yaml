@@ -42,6 +42,7 @@ estimator:
   keyframe_max_interval_s: 2.0
   online_lag_m: 1.5
   encoder_scale_sigma_rel: 0.02
+  encoder_direction_sigma_deg: 3.0
   encoder_sigma_rel: 0.003
   encoder_sigma_floor_m: 0.0003
   nonholonomic_sigma_rel: 0.02

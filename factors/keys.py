@@ -4,7 +4,6 @@
 ``gtsam.Pose3`` ``T_map_axis`` of pipe piece j (x along the pipe axis in the
 direction of travel, origin on the axis, roll about x a gauge); ``R(j)`` the
 radius of piece j in metres as a size-1 vector value (``np.array([r])``);
-``S(0)`` the wheel encoder's scale correction (dimensionless, size-1 vector);
 ``C(0)`` the wheel odometry's calibration ``[scale, yaw, pitch]`` (size-3 vector).
 """
 
@@ -12,7 +11,7 @@ from __future__ import annotations
 
 import gtsam
 
-__all__ = ["A", "C", "R", "S", "X"]
+__all__ = ["A", "C", "R", "X"]
 
 
 def X(k: int) -> int:
@@ -28,11 +27,6 @@ def A(j: int) -> int:
 def R(j: int) -> int:
     """Key of pipe piece j's radius, a size-1 vector in metres (``gtsam.symbol('r', j)``)."""
     return int(gtsam.symbol("r", j))
-
-
-def S(j: int = 0) -> int:
-    """Key of the wheel encoder's scale correction ``s`` (size-1 vector; 1 = as calibrated)."""
-    return int(gtsam.symbol("s", j))
 
 
 def C(j: int = 0) -> int:

@@ -208,6 +208,9 @@ class EstimatorConfig(_Section):
     encoder_scale_sigma_rel: float = Field(
         0.02, gt=0.0, description="prior on the encoder's scale error (a variable of the graph)"
     )
+    encoder_direction_sigma_deg: float = Field(
+        3.0, gt=0.0, description="prior on the wheels' travel direction in the base frame (yaw, pitch)"
+    )
     encoder_sigma_rel: float = Field(0.003, gt=0.0, description="random step error beyond the scale")
     encoder_sigma_floor_m: float = Field(0.0003, gt=0.0)
     nonholonomic_sigma_rel: float = Field(0.02, gt=0.0)

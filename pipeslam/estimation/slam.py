@@ -6,7 +6,8 @@ the smoother differs, :mod:`pipeslam.estimation.smoother`):
 1. encoder + IMU dead reckoning predicts ``T_map_base`` at the keyframe;
 2. wheel-inertial odometry between consecutive keyframes: the encoder's
    translation along the IMU heading, scaled by the encoder's unknown scale
-   ``S(0)`` (custom factor, robust kernel so a slip becomes an outlier), and
+   ``C(0)`` = [scale, travel yaw, travel pitch] (custom factor, robust kernel
+   so a slip becomes an outlier; a base mounted askew to the wheels crabs), and
    the IMU's relative rotation (built-in rotation-only between factor);
 3. the IMU's gravity direction: a built-in ``AttitudeFactorPose3``;
 4. LiDAR only: ICP of the keyframe's wall points against the local map, as a
@@ -53,9 +54,9 @@ from pipeslam.factors.cylinder import make_axis_gauge_factor
 from pipeslam.factors.icp import make_icp_factor
 from pipeslam.factors.icp_blind import cylinder_blind_information
 from pipeslam.factors.imu import make_attitude_factor, make_gyro_factor
-from pipeslam.factors.keys import A, R, S, X
+from pipeslam.factors.keys import A, C, R, X
 from pipeslam.factors.ring import ring_point_sigmas
-from pipeslam.factors.wheel_scale import make_scale_prior, make_scaled_encoder_factor
+from pipeslam.factors.wheel_calibration import make_calibrated_encoder_factor, make_calibration_prior
 from pipeslam.frontend.registration import LocalMap, register, voxel_downsample
 from pipeslam.geometry import invert, transform_points
 from pipeslam.products import RunProducts
@@ -264,8 +265,12 @@ class PipeSlam:
         if k == 0:
             T_init = T_pred
             factors.add(self._first_pose_prior(T_pred, distance))
-            factors.add(make_scale_prior(S(0), est.encoder_scale_sigma_rel))
-            values.insert(S(0), np.array([1.0]))
+            factors.add(
+                make_calibration_prior(
+                    C(0), est.encoder_scale_sigma_rel, np.radians(est.encoder_direction_sigma_deg)
+                )
+            )
+            values.insert(C(0), np.array([1.0, 0.0, 0.0]))
         else:
             T_prev_est = current.atPose3(X(k - 1)).matrix()
             T_rel = invert(self._T_pred[-1]) @ T_pred
@@ -274,8 +279,8 @@ class PipeSlam:
             sig_rot = est.gyro_sigma_rad_per_m * step + est.gyro_sigma_floor_rad
             T_init = T_prev_est @ T_rel
             factors.add(
-                make_scaled_encoder_factor(
-                    X(k - 1), X(k), S(0), T_rel[:3, 3], [sig_along, sig_lat, sig_lat], kernel=est.encoder_kernel
+                make_calibrated_encoder_factor(
+                    X(k - 1), X(k), C(0), T_rel[:3, 3], [sig_along, sig_lat, sig_lat], kernel=est.encoder_kernel
                 )
             )
             pair = gtsam.Values()
@@ -293,7 +298,7 @@ class PipeSlam:
             factors.add(make_attitude_factor(X(k), up, sigma_up))
         values.insert(X(k), gtsam.Pose3(T_init))
         stamps[X(k)] = distance
-        stamps[S(0)] = distance  # the scale lives as long as the mission
+        stamps[C(0)] = distance  # the wheel calibration lives as long as the mission
         fit_points = wall_base if fit_window is None else wall_base[fit_window]
         fit_sigma = wall_sigma if fit_window is None else wall_sigma[fit_window]
         self._add_axis(factors, values, stamps, current, k, T_init, fit_points, fit_sigma, distance, n_frames)
@@ -360,7 +365,7 @@ class PipeSlam:
         d_k = T_k_prev[:3, :3] @ d_prev
         xi_axial = np.concatenate([np.zeros(3), d_k])
         var_icp = float(xi_axial @ np.linalg.solve(information, xi_axial))
-        scale = float(current.atVector(S(0))[0]) if current.exists(S(0)) else 1.0
+        scale = float(current.atVector(C(0))[0]) if current.exists(C(0)) else 1.0
         gap = float(d_prev @ (reg.T_target_source[:3, 3] - scale * T_rel[:3, 3]))
         self._icp_z.append(gap / np.sqrt(var_icp + sig_along**2))
         inflation = max(1.0, 1.4826 * float(np.median(np.abs(self._icp_z))))

@@ -52,10 +52,16 @@ class SmootherResult:
 
 def _isam2_params(relinearize_skip: int) -> gtsam.ISAM2Params:
     """iSAM2 settings: relinearise any variable that moved more than 1e-3 (iSAM2's
-    default 0.1 left a pipe radius 4 mm (31σ) off in a test; 1e-3 matches batch)."""
+    default 0.1 left a pipe radius 4 mm (31σ) off in a test; 1e-3 matches batch),
+    QR factorisation."""
     params = gtsam.ISAM2Params()
     params.relinearizeSkip = relinearize_skip
     params.setRelinearizeThreshold(1e-3)
+    # QR, not Cholesky: the pipe-axis gauge priors sit many orders of magnitude
+    # below the wall's information, and Cholesky called the 1 km `long` mission
+    # indeterminate at 137 m (piece a27); QR passes it at the same speed (29 ms
+    # per keyframe over the first 3000 keyframes).
+    params.setFactorization("QR")
     return params
 
 

@@ -18,12 +18,13 @@ from scipy.spatial import cKDTree
 from pipeslam.errors import InputError
 from pipeslam.geometry import invert, transform_points
 
-__all__ = ["LocalMap", "estimate_normals", "first_per_voxel"]
+__all__ = ["LocalMap", "check_points", "estimate_normals", "first_per_voxel"]
 
 FloatArray = NDArray[np.float64]
 
 
-def _check_points(points: NDArray, name: str) -> FloatArray:
+def check_points(points: NDArray, name: str) -> FloatArray:
+    """Points as a float (N, 3) array; ``InputError`` naming ``name`` and the shape otherwise."""
     arr = np.asarray(points, dtype=float)
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise InputError(f"{name}: expected shape (N, 3), got {arr.shape}")
@@ -57,7 +58,7 @@ def estimate_normals(
     results have one row per point of ``points`` (N,), or per True of ``at``
     (N,) bool when given (neighbours are still sought among all points).
     """
-    points = _check_points(points, "points")
+    points = check_points(points, "points")
     query = points if at is None else points[np.asarray(at, dtype=bool)]
     if len(query) == 0:
         return np.zeros((0, 3)), np.zeros(0, dtype=bool)
@@ -161,10 +162,10 @@ class LocalMap:
         ``on_cylinder`` (N,) bool: the keyframe's fitted cylinder in its frame
         and the points on it; ``cylinder_covariance`` (7, 7) its covariance.
         """
-        points_new = _check_points(points_new, "points_new")
+        points_new = check_points(points_new, "points_new")
         n = len(points_new)
         if normals_new is not None:
-            normals_new = _check_points(normals_new, "normals_new")
+            normals_new = check_points(normals_new, "normals_new")
             if normals_new.shape != points_new.shape:
                 raise InputError(
                     f"normals_new: expected shape {points_new.shape}, got {normals_new.shape}"

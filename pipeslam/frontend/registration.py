@@ -79,7 +79,7 @@ from pipeslam.frontend.icp_terms import (
     _Target,
 )
 from pipeslam.frontend.lidar_preprocess import voxel_downsample
-from pipeslam.frontend.local_map import LocalMap, estimate_normals
+from pipeslam.frontend.local_map import LocalMap, check_points, estimate_normals
 from pipeslam.geometry import so3_exp, so3_log
 
 __all__ = [
@@ -93,13 +93,6 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 _TUKEY_95 = 4.685  # Tukey biweight constant for 95 % efficiency, in residual sigmas
-
-
-def _check_points(points: NDArray, name: str) -> FloatArray:
-    arr = np.asarray(points, dtype=float)
-    if arr.ndim != 2 or arr.shape[1] != 3:
-        raise InputError(f"{name}: expected shape (N, 3), got {arr.shape}")
-    return arr
 
 
 def register(
@@ -179,8 +172,8 @@ def register(
         and the diagnostics.  Raises :class:`EstimationError` when fewer than
         seven correspondences carry weight.
     """
-    src = _check_points(points_source, "points_source")
-    tgt = _check_points(points_target, "points_target")
+    src = check_points(points_source, "points_source")
+    tgt = check_points(points_target, "points_target")
     T_init = np.asarray(T_target_source_init, dtype=float)
     if T_init.shape != (4, 4):
         raise InputError(f"T_target_source_init: expected shape (4, 4), got {T_init.shape}")
@@ -196,7 +189,7 @@ def register(
         if cylinder_index is not None and np.shape(cylinder_index) == valid.shape:
             cylinder_index = np.asarray(cylinder_index)[valid]
     else:
-        normals = _check_points(normals_target, "normals_target")
+        normals = check_points(normals_target, "normals_target")
         if normals.shape != tgt.shape:
             raise InputError(f"normals_target: expected shape {tgt.shape}, got {normals.shape}")
     if len(src) < 7 or len(tgt) < 7:

@@ -1,16 +1,69 @@
-"""Small pieces both LiDAR baselines share: the map frame and the map cloud."""
+"""Small pieces both LiDAR baselines share: their input scans, the map frame and the map cloud."""
 
 from __future__ import annotations
+
+import itertools
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
+from pipeslam.baselines.ring_scans import DEFAULT_FRAMES_PER_SCAN, ring_scans
+from pipeslam.config import PipeslamConfig
+from pipeslam.errors import InputError
+from pipeslam.frontend.deskew import PosesAt
 from pipeslam.frontend.lidar_preprocess import voxel_downsample
 from pipeslam.geometry import make_transform, matrix_from_rpy, rpy_from_matrix, transform_points
+from pipeslam.types import LidarScan, RingFrame
 
-__all__ = ["MapAccumulator", "level_first_pose"]
+__all__ = ["MapAccumulator", "ScanSource", "level_first_pose", "scan_source"]
 
 FloatArray = NDArray[np.float64]
+
+
+@dataclass(slots=True)
+class ScanSource:
+    """The point-cloud scans a LiDAR baseline registers, in the sensor frame.
+
+    ``sensor`` is ``"lidar"`` (raw LiDAR scans: tags, range gates and deskew
+    apply) or ``"ring"`` (stacked, encoder-placed ring frames:
+    :mod:`pipeslam.baselines.ring_scans`); ``T_base_sensor`` (4, 4) the
+    extrinsic of the frame the scans' points are in.
+    """
+
+    sensor: Literal["lidar", "ring"]
+    T_base_sensor: FloatArray
+    scans: Iterator[LidarScan]
+
+
+def scan_source(
+    records: Iterable[LidarScan | RingFrame],
+    config: PipeslamConfig,
+    poses_at: PosesAt | None = None,
+    *,
+    frames_per_scan: int = DEFAULT_FRAMES_PER_SCAN,
+) -> ScanSource:
+    """LiDAR scans as they are, or ring frames stacked into scans (the first record decides).
+
+    Ring frames need ``poses_at`` (the encoder + IMU ``T_odom_base`` at given
+    times) to be placed; raises :class:`InputError` without it.  An empty
+    ``records`` gives an empty LiDAR source.
+    """
+    it = iter(records)
+    first = next(it, None)
+    if first is None:
+        return ScanSource("lidar", config.lidar.extrinsic.T_base_sensor, iter(()))
+    chained = itertools.chain([first], it)
+    if isinstance(first, RingFrame):
+        if poses_at is None:
+            raise InputError(
+                "ring frames: a LiDAR baseline needs the encoder + IMU poses (poses_at) to stack them"
+            )
+        scans = ring_scans(chained, poses_at, config, frames_per_scan=frames_per_scan)  # type: ignore[arg-type]
+        return ScanSource("ring", config.ring.extrinsic.T_base_sensor, scans)
+    return ScanSource("lidar", config.lidar.extrinsic.T_base_sensor, chained)  # type: ignore[arg-type]
 
 
 def level_first_pose(T_odom_base0: NDArray) -> FloatArray:

@@ -69,7 +69,7 @@ def test_baselines_name_their_input_errors(mission):
     truth, scans = mission
     with pytest.raises(InputError, match="second pass must be lower"):
         run_two_step(scans, truth, _config(), thresholds_m=(0.02, 0.05))
-    with pytest.raises(InputError, match="1 usable LiDAR scans, need at least 2"):
+    with pytest.raises(InputError, match="1 usable lidar scans, need at least 2"):
         run_two_step(scans[:1], truth, _config())
-    with pytest.raises(InputError, match="no LiDAR scan with points"):
+    with pytest.raises(InputError, match="no LiDAR scan or ring frame with points"):
         run_kiss_icp([], _config())

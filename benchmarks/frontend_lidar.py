@@ -12,7 +12,10 @@ and the statistical outlier removal of open3d against the cKDTree version.
 Machine load varies (the machine is shared), so the CPU time is also given
 in units of a fixed baseline workload timed in the same process (a KD-tree
 built on 20 000 seeded random points and queried for their 16 nearest
-neighbours): compare ``total / baseline`` between versions, not raw ms.
+neighbours, timed before and after the run): compare ``total / baseline``
+between versions, not raw ms.  The prediction's own cost (the simulator's
+pose lookup, standing in for the caller's dead reckoning) is timed apart and
+left out of the total.
 The front end's budget (issue 7) is CPU ms per second of data.
 """
 
@@ -91,11 +94,15 @@ def main() -> None:
         if hasattr(lidar_stage, name):  # older versions lack some stages
             setattr(lidar_stage, name, _timed(spent, name, getattr(lidar_stage, name)))
 
-    def predicted(t_ns: np.ndarray) -> np.ndarray:  # dead reckoning that over-counts travel by 2 %
+    def truth_overcounted(t_ns: np.ndarray) -> np.ndarray:  # dead reckoning over-counting travel
         T = sim.truth_pose(t_ns)
         T[:, :3, 3] *= 1.0 + args.overcount
         return T
 
+    # the simulator's pose lookup is slow and is the caller's cost, not the front end's
+    predicted = _timed(spent, "prediction (excluded)", truth_overcounted)
+
+    base_before = _baseline_cpu_s()
     frontend = LidarFrontend(config)
     start = np.array([time.perf_counter(), time.process_time()])
     keyframes = [kf for s in scans if (kf := frontend.add_scan(s, predicted)) is not None]
@@ -107,10 +114,11 @@ def main() -> None:
     print(f"  raw points/keyframe    {sum(len(s) for s in scans) / n:8.0f}")
     print(f"  kept points/keyframe   {np.mean([len(k.points_base) for k in keyframes]):8.0f}")
     print(f"  wall points/keyframe   {np.mean([k.wall_mask.sum() for k in keyframes]):8.0f}")
-    base = _baseline_cpu_s()
+    base = 0.5 * (base_before + _baseline_cpu_s())  # the load may change during the run
     data_s = (scans[-1].t_ns - scans[0].t_ns) * 1e-9 + 0.1
+    total = total - spent["prediction (excluded)"]
     print("  ms per keyframe            wall      cpu (all threads)")
-    for name, seconds in [*spent.items(), ("total", total)]:
+    for name, seconds in [*spent.items(), ("total (excl. prediction)", total)]:
         print(f"  {name:<24} {1e3 * seconds[0] / n:8.1f} {1e3 * seconds[1] / n:8.1f}")
     print(f"  CPU ms per second of data  {1e3 * total[1] / data_s:8.1f}  ({data_s:.1f} s of data)")
     print(f"  baseline workload cpu ms   {1e3 * base:8.1f}")

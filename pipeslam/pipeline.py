@@ -17,7 +17,7 @@ from typing import Literal
 
 import numpy as np
 
-from pipeslam.analysis import analyze
+from pipeslam.analysis.windows import analyze_mission
 from pipeslam.baselines import level_first_pose, run_kiss_icp, run_two_step
 from pipeslam.config import PipeslamConfig, config_to_yaml, load_config
 from pipeslam.errors import EstimationError, InputError
@@ -186,13 +186,18 @@ def run_mission(
     mode: Literal["batch", "online"] = "batch",
     realtime: bool = False,
 ) -> RunProducts:
-    """Estimate, analyse and write every output of one run into ``out_dir``."""
+    """Estimate, analyse and write every output of one run into ``out_dir``.
+
+    A long map is analysed in overlapping windows along the pipe
+    (:func:`~pipeslam.analysis.windows.analyze_mission`), so the analysis's
+    memory stays bounded whatever the mission's length.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     write_text(out_dir / "config.yaml", f"# resolved config of the run on {mission}\n" + config_to_yaml(config))
     products = estimate(mission, config, method=method, mode=mode, realtime=realtime)
     if len(products.points_map):
-        write_run_outputs(out_dir, products, analyze(products, config), config)
+        write_run_outputs(out_dir, products, analyze_mission(products, config), config)
     else:
         write_trajectory_outputs(out_dir, products)
     return products

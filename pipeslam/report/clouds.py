@@ -30,6 +30,8 @@ __all__ = ["deviation_colors", "write_las", "write_pcd", "write_ply"]
 FloatArray = NDArray[np.floating[Any]]
 ByteArray = NDArray[np.uint8]
 
+_CHUNK = 1 << 20  # points converted and written at a time (a 1 km map holds ~2e7)
+
 _THESIS = {"green": (0, 170, 0), "blue": (0, 70, 255), "yellow": (255, 215, 0), "red": (220, 0, 0)}
 
 
@@ -49,8 +51,11 @@ def deviation_colors(deviation_m: FloatArray, colormap: str, range_m: float) -> 
         cmap = matplotlib.colormaps[colormap]
     except KeyError as err:
         raise ConfigError(f"report.colormap: unknown colour map {colormap!r}") from err
-    u = np.clip((np.nan_to_num(dev) + range_m) / (2 * range_m), 0.0, 1.0)
-    return (cmap(u)[:, :3] * 255 + 0.5).astype(np.uint8)
+    rgb = np.empty((len(dev), 3), dtype=np.uint8)
+    for lo in range(0, len(dev), _CHUNK):  # cmap returns (n, 4) float64: bounded by chunks
+        u = np.clip((np.nan_to_num(dev[lo : lo + _CHUNK]) + range_m) / (2 * range_m), 0.0, 1.0)
+        rgb[lo : lo + _CHUNK] = (cmap(u)[:, :3] * 255 + 0.5).astype(np.uint8)
+    return rgb
 
 
 def _records(points_map: FloatArray, deviation_m: FloatArray, rgb: ByteArray) -> np.ndarray:
@@ -71,16 +76,20 @@ def _records(points_map: FloatArray, deviation_m: FloatArray, rgb: ByteArray) ->
 
 
 def write_ply(path: Path, points_map: FloatArray, deviation_m: FloatArray, rgb: ByteArray) -> Path:
-    """Binary little-endian PLY with x, y, z (double), deviation_m (float) and red, green, blue (uchar)."""
-    rec = _records(points_map, deviation_m, rgb)
+    """Binary little-endian PLY with x, y, z (double), deviation_m (float) and red, green, blue (uchar).
+
+    Written in chunks of ``_CHUNK`` points, so the file's records never exist in memory at once.
+    """
     header = (
         "ply\nformat binary_little_endian 1.0\ncomment pipeslam map, map frame, deviation_m + into the pipe\n"
-        f"element vertex {len(rec)}\nproperty double x\nproperty double y\nproperty double z\n"
+        f"element vertex {len(points_map)}\nproperty double x\nproperty double y\nproperty double z\n"
         "property float deviation_m\nproperty uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n"
     )
     with atomic_write(path, "wb") as fh:
         fh.write(header.encode("ascii"))
-        fh.write(rec.tobytes())
+        for lo in range(0, len(points_map), _CHUNK):
+            hi = lo + _CHUNK
+            fh.write(_records(points_map[lo:hi], deviation_m[lo:hi], rgb[lo:hi]).tobytes())
     return Path(path)
 
 

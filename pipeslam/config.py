@@ -148,6 +148,9 @@ class LidarFrontendConfig(_Section):
     max_correspondence_m: float = Field(0.05, gt=0.0, description="ICP correspondence distance")
     robust_kernel_m: float = Field(0.02, gt=0.0, description="Tukey kernel width of the ICP")
     max_iterations: int = Field(30, ge=1)
+    icp_tolerance: float = Field(
+        1e-5, gt=0.0, description="ICP stops when no pose component of a step exceeds this (m, rad)"
+    )
     normal_radius_m: float = Field(0.05, gt=0.0, description="radius for target normals")
     information_patch_m: float = Field(
         0.1, gt=0.0, description="ICP residuals within one cube of this edge count as one correlated patch"

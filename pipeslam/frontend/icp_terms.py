@@ -74,7 +74,7 @@ class _Target:
         trees = {}
         for label in np.unique(labels):
             rows = np.flatnonzero(labels == label)
-            trees[int(label)] = (cKDTree(points[rows]), rows)
+            trees[int(label)] = (cKDTree(points[rows], balanced_tree=False), rows)
         return _Target(points, normals, surfaces, trees)
 
 

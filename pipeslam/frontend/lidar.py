@@ -67,8 +67,10 @@ from pipeslam.frontend.deskew import PosesAt, deskew_to_odom, sample_poses
 from pipeslam.frontend.keyframes import AggregatedKeyframe, KeyframeAggregator
 from pipeslam.frontend.lidar_preprocess import (
     preprocess_scan,
+    single_return_outlier_mask,
     statistical_outlier_mask,
     voxel_downsample_indexed,
+    voxel_reduce,
 )
 from pipeslam.frontend.local_fit import (
     LocalPipeFit,
@@ -180,17 +182,24 @@ class LidarFrontend:
         if agg is None:
             return None
         cfg = self.cfg
-        points, inverse = voxel_downsample_indexed(agg.points_base, cfg.voxel_m)
-        picked = agg.points_base[_random_per_voxel(inverse, len(points), agg.t_ns)]
-        counts = np.bincount(inverse, minlength=len(points)).astype(float)
-        range_m = np.bincount(inverse, agg.range_m, len(points)) / counts
-        ray_sum: FloatArray = np.column_stack(
-            [np.bincount(inverse, agg.ray_base[:, k], len(points)) for k in range(3)]
-        ).astype(float)
-        ray = ray_sum / np.maximum(np.linalg.norm(ray_sum, axis=1, keepdims=True), 1e-12)
+        grid = voxel_reduce(
+            agg.points_base, cfg.voxel_m, np.column_stack([agg.range_m, agg.ray_base]), agg.t_ns
+        )
+        points, picked = grid.centroids, agg.points_base[grid.pick]
+        range_m = grid.sums[:, 0] / grid.counts
+        ray = grid.sums[:, 1:] / np.maximum(
+            np.linalg.norm(grid.sums[:, 1:], axis=1, keepdims=True), 1e-12
+        )
         if cfg.sor_enabled:  # outlier removal on the voxelised keyframe (lidar_preprocess, step 3)
-            coarse, parent = voxel_downsample_indexed(points, cfg.sor_voxel_m)
-            keep = statistical_outlier_mask(coarse, cfg.sor_neighbors, cfg.sor_std_ratio)[parent]
+            if cfg.sor_voxel_m > 0.0:
+                coarse, parent = voxel_downsample_indexed(points, cfg.sor_voxel_m)
+                keep = statistical_outlier_mask(coarse, cfg.sor_neighbors, cfg.sor_std_ratio)[
+                    parent
+                ]
+            else:
+                keep = single_return_outlier_mask(
+                    points, grid.counts, cfg.sor_neighbors, cfg.sor_std_ratio, seed=agg.t_ns
+                )
             points, picked, range_m, ray = points[keep], picked[keep], range_m[keep], ray[keep]
         divergence = np.radians(cfg.beam_divergence_deg)
 
@@ -261,6 +270,7 @@ class LidarFrontend:
                 max_correspondence_m=cfg.max_correspondence_m,
                 robust_kernel_m=self._kernel_m,
                 max_iterations=cfg.max_iterations,
+                tolerance=cfg.icp_tolerance,
                 normal_radius_m=cfg.normal_radius_m,
                 patch_m=cfg.information_patch_m,
                 plane_bias_rel=cfg.feature_bias_rel,
@@ -335,23 +345,6 @@ def _cylinder_covariance(fit: LocalPipeFit) -> FloatArray:
     G = np.zeros((7, 5))
     G[:3, 0], G[:3, 1], G[3:6, 2], G[3:6, 3], G[6, 4] = e1, e2, e1, e2, 1.0
     return G @ fit.covariance @ G.T
-
-
-def _random_per_voxel(inverse: NDArray[np.int64], n_voxels: int, seed: int) -> NDArray[np.int64]:
-    """Index (n_voxels,) of one point per voxel, drawn at random (seeded), in voxel order.
-
-    Registration uses these measured points rather than the voxel centroids:
-    where a voxel straddles an edge (a joint's face and the wall, the rim of
-    an opening) its centroid sits between the two surfaces, by an amount set
-    by where the keyframe's voxel grid happens to cut the edge, and two
-    keyframes cut it differently.  A random draw does not depend on the
-    point's noise (a choice by position would).
-    """
-    order = np.random.default_rng(seed).permutation(len(inverse))
-    _, first = np.unique(inverse[order], return_index=True)
-    if len(first) != n_voxels:
-        raise EstimationError(f"voxel index covers {len(first)} of {n_voxels} voxels")
-    return order[first]
 
 
 def _snap_to_pipe(normals: FloatArray, points: FloatArray, fit: LocalPipeFit) -> FloatArray:

@@ -13,7 +13,10 @@
    after deskew and aggregation, where it no longer mixes per-point times.
    The LiDAR front end runs step 3 there too, on the voxel centroids (five
    times fewer points than the raw frames it gathers, and a mid-air outlier
-   stays isolated there).
+   stays isolated there), with :func:`voxel_reduce` (centroids, per-voxel
+   sums and one random member per voxel from one sort) and
+   :func:`single_return_outlier_mask` (the statistic only where an outlier
+   can be).
 
 Points stay in the LiDAR frame; per-point times and attributes follow them.
 """
@@ -32,11 +35,14 @@ from pipeslam.types import LidarScan
 
 __all__ = [
     "CleanScan",
+    "VoxelGrid",
     "preprocess_scan",
     "range_mask",
+    "single_return_outlier_mask",
     "statistical_outlier_mask",
     "tag_mask",
     "voxel_downsample",
+    "voxel_reduce",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -80,6 +86,104 @@ def statistical_outlier_mask(
     dist, _ = cKDTree(points).query(points, k=neighbors + 1)
     mean_d = dist[:, 1:].mean(axis=1)
     return mean_d <= mean_d.mean() + std_ratio * mean_d.std()
+
+
+def single_return_outlier_mask(
+    points: FloatArray,
+    counts: NDArray[np.int64],
+    neighbors: int,
+    std_ratio: float,
+    *,
+    sample: int = 2000,
+    seed: int = 0,
+) -> NDArray[np.bool_]:
+    """Statistical outlier removal (step 3) of voxel centroids, judged only where an outlier can be.
+
+    ``points`` (M, 3) voxel centroids, ``counts`` (M,) raw points in each.
+    The statistic is that of :func:`statistical_outlier_mask` (mean distance
+    ``d̄_i`` to the ``neighbors`` nearest other centroids; drop
+    ``d̄_i > mean(d̄) + std_ratio · std(d̄)``), with two shortcuts: the mean
+    and standard deviation are taken over a seeded random ``sample`` of the
+    centroids, and ``d̄_i`` is computed only for voxels holding a single raw
+    return.  A multipath or dust return lies at a random range, alone in its
+    voxel; a voxel that holds two or more returns is a surface seen twice,
+    and is kept (what the full statistic removes among those are sparse real
+    surface at the edge of the view).  Returns (M,) True for inliers.
+    """
+    n = len(points)
+    if n <= neighbors:
+        return np.ones(n, dtype=bool)
+    tree = cKDTree(points, balanced_tree=False)
+    rows = np.random.default_rng(seed).choice(n, min(sample, n), replace=False)
+    d_sample = tree.query(points[rows], k=neighbors + 1)[0][:, 1:].mean(axis=1)
+    threshold = d_sample.mean() + std_ratio * d_sample.std()
+    keep = np.ones(n, dtype=bool)
+    single = np.flatnonzero(counts == 1)
+    if len(single):
+        d_single = tree.query(points[single], k=neighbors + 1)[0][:, 1:].mean(axis=1)
+        keep[single] = d_single <= threshold
+    return keep
+
+
+@dataclass(frozen=True, slots=True)
+class VoxelGrid:
+    """Points reduced to voxels (:func:`voxel_reduce`), voxels in ascending key order.
+
+    ``centroids`` (M, 3); ``sums`` (M, K) per-voxel sums of the given values;
+    ``counts`` (M,) points per voxel; ``pick`` (M,) the index of one member
+    per voxel drawn at random (seeded); ``inverse`` (N,) each point's voxel.
+    """
+
+    centroids: FloatArray
+    sums: FloatArray
+    counts: NDArray[np.int64]
+    pick: NDArray[np.int64]
+    inverse: NDArray[np.int64]
+
+
+def voxel_reduce(points: NDArray, voxel_m: float, values: NDArray, seed: int) -> VoxelGrid:
+    """Voxel centroids, per-voxel sums of ``values`` and one random member per voxel, from one sort.
+
+    ``points`` (N, 3), ``values`` (N, K), ``voxel_m`` > 0.  The random
+    member is the one first in a seeded random permutation of the points
+    (a uniform draw that does not depend on the point's position or noise);
+    voxels are ordered as :func:`voxel_downsample_indexed` orders them.
+    """
+    points = np.asarray(points, dtype=float)
+    values = np.asarray(values, dtype=float).reshape(len(points), -1)
+    n = len(points)
+    if points.ndim != 2 or points.shape[1] != 3 or n == 0 or voxel_m <= 0:
+        raise InputError(
+            f"voxel_reduce: expected (N > 0, 3) points and voxel_m > 0, "
+            f"got {points.shape} and {voxel_m}"
+        )
+    keys = np.floor(points / voxel_m).astype(np.int64)
+    keys -= keys.min(axis=0)
+    extent = keys.max(axis=0) + 1
+    rank = np.empty(n, dtype=np.int64)
+    rank[np.random.default_rng(seed).permutation(n)] = np.arange(n)
+    if float(np.prod(extent.astype(float))) * n < 2.0**62:  # voxel and rank in one int64
+        linear = (keys[:, 0] * extent[1] + keys[:, 1]) * extent[2] + keys[:, 2]
+        order = np.argsort(linear * n + rank)  # by voxel, then by the random rank
+        sorted_keys = linear[order]
+        change = sorted_keys[1:] != sorted_keys[:-1]
+    else:
+        order = np.lexsort((rank, keys[:, 2], keys[:, 1], keys[:, 0]))
+        sorted_keys = keys[order]
+        change = np.any(sorted_keys[1:] != sorted_keys[:-1], axis=1)
+    starts = np.flatnonzero(np.concatenate([[True], change]))
+    counts = np.diff(np.append(starts, n))
+    stacked = np.hstack([points, values])[order]
+    sums = np.add.reduceat(stacked, starts, axis=0)
+    inverse = np.empty(n, dtype=np.int64)
+    inverse[order] = np.repeat(np.arange(len(starts)), counts)
+    return VoxelGrid(
+        centroids=sums[:, :3] / counts[:, None],
+        sums=sums[:, 3:],
+        counts=counts,
+        pick=order[starts],
+        inverse=inverse,
+    )
 
 
 def voxel_downsample(points: NDArray, voxel_m: float) -> FloatArray:

@@ -114,6 +114,7 @@ def register(
     labels_target: NDArray | None = None,
     plane_bias_rel: float = 0.0,
     cylinder_covariances: NDArray | None = None,
+    tolerance: float = 1e-7,
 ) -> Registration:
     """Align ``points_source`` to ``points_target`` by robust point-to-plane ICP.
 
@@ -129,6 +130,9 @@ def register(
         whose normal is ill-posed are left out (:func:`estimate_normals`).
     max_correspondence_m, robust_kernel_m, max_iterations
         Nearest-neighbour gate, Tukey kernel width, iteration cap.
+    tolerance : float
+        The iteration stops once no component of the pose step exceeds this
+        (metres and radians; the radius offsets' steps are not counted).
     patch_m : float, optional
         Edge of the target-space cubes whose residuals are taken as one
         correlated cluster in the information (default ``2 · normal_radius``).
@@ -208,7 +212,15 @@ def register(
         lab_tgt = lab_tgt[valid]
     target = _Target.build(tgt, normals, surfaces, lab_tgt)
     T, dR = _gauss_newton(
-        src, lab_src, target, T_init, prior, max_correspondence_m, robust_kernel_m, max_iterations
+        src,
+        lab_src,
+        target,
+        T_init,
+        prior,
+        max_correspondence_m,
+        robust_kernel_m,
+        max_iterations,
+        tolerance,
     )
     matches = _correspondences(src, lab_src, target, T, max_correspondence_m)
     return _information(
@@ -241,6 +253,7 @@ def _gauss_newton(
     max_correspondence_m: float,
     robust_kernel_m: float,
     max_iterations: int,
+    tolerance: float,
 ) -> tuple[FloatArray, FloatArray]:
     """Iteratively reweighted Gauss–Newton on the point-to-plane cost, nearest neighbours re-sought.
 
@@ -257,6 +270,9 @@ def _gauss_newton(
     gradient carry the pose decimetres along the pipe.  With the prior the
     pose stays near the prediction there, while directions the scan observes
     (information orders of magnitude above the prior's) are left as they are.
+    The iteration stops when no pose component of ``Δ`` exceeds ``tolerance``:
+    the reweighted iteration converges linearly (each step about half the
+    last on a pipe), so what is left is about one more step.
     Returns the pose and the radius offsets.
     """
     T = T_init.copy()
@@ -269,7 +285,7 @@ def _gauss_newton(
         xi = np.concatenate([so3_log(R0t @ T[:3, :3]), R0t @ (T[:3, 3] - t0), dR])
         delta = -np.linalg.solve(H + np.diag(prior), g + prior * xi)
         T, dR = _retract(T, delta[:6]), dR + delta[6:]
-        if np.abs(delta).max() < 1e-7:
+        if np.abs(delta[:6]).max() < tolerance:
             break
     return T, dR
 

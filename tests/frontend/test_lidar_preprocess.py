@@ -10,10 +10,12 @@ from pipeslam.config import PipeslamConfig, load_config
 from pipeslam.errors import InputError
 from pipeslam.frontend.lidar_preprocess import (
     preprocess_scan,
+    single_return_outlier_mask,
     statistical_outlier_mask,
     tag_mask,
     voxel_downsample,
     voxel_downsample_indexed,
+    voxel_reduce,
 )
 from pipeslam.types import LidarScan
 
@@ -84,3 +86,44 @@ def test_voxel_centroids():
     np.testing.assert_allclose(centroids[inverse[0]], [0.02, 0.02, 0.02])
     np.testing.assert_allclose(centroids[inverse[2]], [0.11, 0.0, 0.0])
     np.testing.assert_array_equal(voxel_downsample(pts, 0.0), pts)
+
+
+def test_voxel_reduce_matches_the_centroids_and_draws_each_member_alike():
+    rng = np.random.default_rng(11)
+    pts = rng.uniform(0.0, 0.2, (4000, 3))
+    values = rng.normal(size=(4000, 2))
+    centroids, inverse = voxel_downsample_indexed(pts, 0.05)
+    grid = voxel_reduce(pts, 0.05, values, seed=1)
+    np.testing.assert_allclose(grid.centroids, centroids, atol=1e-12)
+    np.testing.assert_array_equal(grid.inverse, inverse)
+    np.testing.assert_array_equal(grid.counts, np.bincount(inverse))
+    np.testing.assert_allclose(grid.sums[:, 1], np.bincount(inverse, values[:, 1]), atol=1e-12)
+    np.testing.assert_array_equal(grid.inverse[grid.pick], np.arange(len(centroids)))
+    # over many seeds each of a voxel's members is picked with probability 1 / count
+    voxel = int(np.argmax(grid.counts))
+    members = np.flatnonzero(inverse == voxel)
+    picks = np.array([voxel_reduce(pts, 0.05, values, seed=s).pick[voxel] for s in range(1000)])
+    share = np.array([(picks == m).mean() for m in members])
+    expected = 1.0 / len(members)
+    assert np.all(np.abs(share - expected) < 5.0 * np.sqrt(expected * (1 - expected) / 1000))
+
+
+def test_single_return_outliers_go_and_surfaces_seen_twice_stay():
+    rng = np.random.default_rng(5)
+    plane = np.column_stack([rng.uniform(0, 1, (3000, 2)), rng.normal(0, 0.002, 3000)])
+    outliers = rng.uniform([0, 0, 0.2], [1, 1, 0.6], (60, 3))
+    pts = np.vstack([plane, outliers])
+    counts = np.concatenate([rng.integers(1, 4, 3000), np.ones(60, dtype=np.int64)])
+    keep = single_return_outlier_mask(pts, counts, 16, 3.0, sample=1000, seed=2)
+    assert not keep[3000:].any()
+    assert keep[:3000].mean() > 0.99
+    assert keep[:3000][counts[:3000] > 1].all()  # a voxel of two returns is never judged
+    # on the single returns it agrees with the full statistic
+    full = statistical_outlier_mask(pts, 16, 3.0)
+    single = counts == 1
+    assert np.mean(keep[single] == full[single]) > 0.99
+
+
+def test_voxel_reduce_names_bad_input():
+    with pytest.raises(InputError, match=r"voxel_reduce: expected \(N > 0, 3\) points"):
+        voxel_reduce(np.zeros((4, 2)), 0.1, np.zeros((4, 1)), seed=0)

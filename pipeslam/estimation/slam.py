@@ -81,12 +81,26 @@ class PoseUpdate:
 
 @dataclass(slots=True)
 class _Keyframe:
+    """A keyframe's map points, kept compact until :meth:`PipeSlam.finish` places them.
+
+    ``points_base`` (n, 3) is stored as float32 in the keyframe's own base
+    frame, where every point lies within the sensor's range of the origin
+    (a few metres at most), so rounding stays below ~1e-7 m per metre of
+    range (float32's 2⁻²⁴ relative precision); ``sigma_m`` (n,) float32.
+    A 1 km ring mission holds ~2·10⁷ map points: 16 instead of 32 bytes each.
+    """
+
     index: int
     t_ns: int
     distance_m: float
-    points_base: NDArray[np.float64]  # what goes into the map
-    sigma_m: NDArray[np.float64] | None
+    points_base: NDArray[np.float32]  # what goes into the map
+    sigma_m: NDArray[np.float32] | None
     info_eigenvalues: NDArray[np.float64] | None = None
+
+    def __post_init__(self) -> None:
+        self.points_base = np.asarray(self.points_base, dtype=np.float32)
+        if self.sigma_m is not None:
+            self.sigma_m = np.asarray(self.sigma_m, dtype=np.float32)
 
 
 @dataclass(slots=True)
@@ -480,11 +494,7 @@ class PipeSlam:
         T = np.stack([result.poses[key] for key in keys])
         cov = np.stack([result.covariances[key] for key in keys])
         t = np.array([kf.t_ns for kf in self._keyframes], dtype=np.int64)
-        points = [transform_points(T[i], kf.points_base) for i, kf in enumerate(self._keyframes)]
-        pose_index = np.concatenate([np.full(len(p), i) for i, p in enumerate(points)])
-        sigmas = [kf.sigma_m for kf in self._keyframes]
-        known = [s for s in sigmas if s is not None]
-        point_sigma: NDArray[np.float64] | None = np.concatenate(known) if len(known) == len(sigmas) else None
+        points_map, point_sigma, pose_index = self._place_map(T)
         self._pieces.remember(result.values)
         sigmas_r = {
             j: float(np.sqrt(result.covariances[R(j)][0, 0]))
@@ -494,11 +504,34 @@ class PipeSlam:
         pieces = self._pieces.estimates(sigmas_r, self._est.joint_max_deflection_deg)
         return RunProducts(
             method="pipeslam", mode=self.mode, sensor=self.sensor,  # type: ignore[arg-type]
-            trajectory=Trajectory(t, T, cov), points_map=np.vstack(points),
-            point_sigma_m=point_sigma, point_pose_index=pose_index.astype(np.int64), pieces=pieces,
+            trajectory=Trajectory(t, T, cov), points_map=points_map,
+            point_sigma_m=point_sigma, point_pose_index=pose_index, pieces=pieces,
             weak_information=self._weak_information(),
             keyframe_update_s=np.asarray(self._update_seconds),
         )
+
+    def _place_map(
+        self, T_map_base: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.int64]]:
+        """Every keyframe's points in the map frame, ``p_map = T_map_base[k] · p_base``.
+
+        Returns ``points_map`` (N, 3) float64, ``point_sigma_m`` (N,) float64
+        (None unless every keyframe has σ) and ``point_pose_index`` (N,), in
+        keyframe order.  Each keyframe's compact copy is released once placed,
+        so the map is never held twice.
+        """
+        counts = np.array([len(kf.points_base) for kf in self._keyframes], dtype=np.int64)
+        ends = np.cumsum(counts)
+        points_map = np.empty((int(ends[-1]), 3))
+        with_sigma = all(kf.sigma_m is not None for kf in self._keyframes)
+        sigma = np.empty(len(points_map)) if with_sigma else None
+        for i, kf in enumerate(self._keyframes):
+            lo, hi = ends[i] - counts[i], ends[i]
+            points_map[lo:hi] = kf.points_base @ T_map_base[i, :3, :3].T + T_map_base[i, :3, 3]
+            if sigma is not None:
+                sigma[lo:hi] = kf.sigma_m
+            kf.points_base, kf.sigma_m = np.zeros((0, 3), np.float32), None
+        return points_map, sigma, np.repeat(np.arange(len(counts), dtype=np.int64), counts)
 
     def _weak_information(self) -> NDArray[np.float64] | None:
         rows = [kf.info_eigenvalues for kf in self._keyframes]

@@ -33,7 +33,7 @@ def both():
 
 
 def test_windowed_finds_the_same_anomalies(both):
-    pipe, _, whole, windowed = both
+    _, _, whole, windowed = both
     assert any("windows" in n for n in windowed.notes)
     wall = [a for a in whole.anomalies if a.kind != "end"]
     found = [a for a in windowed.anomalies if a.kind != "end"]
@@ -45,7 +45,7 @@ def test_windowed_finds_the_same_anomalies(both):
 
 
 def test_windowed_per_point_results_match_the_whole_map(both):
-    pipe, products, whole, windowed = both
+    _, products, whole, windowed = both
     n = len(products.points_map)
     assert windowed.deviation_m.shape == windowed.anomalous.shape == (n,)
     finite = np.isfinite(whole.deviation_m)

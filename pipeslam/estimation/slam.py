@@ -44,9 +44,10 @@ from numpy.typing import NDArray
 
 from pipeslam.config import PipeslamConfig
 from pipeslam.cylinder import CylinderFit, axis_frame, fit_cylinder
-from pipeslam.errors import EstimationError, InputError, PipeslamError
+from pipeslam.errors import EstimationError, PipeslamError
 from pipeslam.estimation.deadreckoning import DeadReckoning
 from pipeslam.estimation.pieces import Piece, PieceTracker
+from pipeslam.estimation.ring_keyframes import build_ring_keyframe
 from pipeslam.estimation.smoother import make_smoother
 from pipeslam.factors.axis_line import axis_line_measurement, make_axis_line_factor
 from pipeslam.factors.continuity import make_bend_factor, make_joint_factor
@@ -55,7 +56,6 @@ from pipeslam.factors.icp import make_icp_factor
 from pipeslam.factors.icp_blind import cylinder_blind_information
 from pipeslam.factors.imu import make_attitude_factor, make_gyro_factor
 from pipeslam.factors.keys import A, C, R, X
-from pipeslam.factors.ring import ring_point_sigmas
 from pipeslam.factors.wheel_calibration import make_calibrated_encoder_factor, make_calibration_prior
 from pipeslam.frontend.registration import LocalMap, register, voxel_downsample
 from pipeslam.geometry import invert, transform_points
@@ -121,10 +121,9 @@ class _LineFit:
 
 @dataclass(slots=True)
 class _RingBucket:
-    t_ns: list[int] = field(default_factory=list)
-    points_base: list[NDArray[np.float64]] = field(default_factory=list)
-    wall: list[NDArray[np.bool_]] = field(default_factory=list)
-    sigma: list[NDArray[np.float64]] = field(default_factory=list)
+    """The raw ring frames of the keyframe being collected (processed as one batch when it closes)."""
+
+    frames: list[RingFrame] = field(default_factory=list)
 
 
 class PipeSlam:
@@ -219,41 +218,30 @@ class PipeSlam:
 
     # --- ring ----------------------------------------------------------------
     def _ring_frame(self, frame: RingFrame) -> None:
-        meas = self._ring.process(frame)
-        if meas is None or not len(meas.points_ring):
-            return
-        keep = ~meas.reflection_mask
-        points_base = transform_points(self._T_base_ring, meas.points_ring[keep])
-        R_br = self._T_base_ring[:3, :3]
-        cov_base = R_br @ meas.point_cov[keep] @ R_br.T
-        # each point's σ along the wall normal, taken from the last fitted axis (the base need
-        # not ride on the axis); base x through the base origin until a fit exists
-        guess = None if self._last_fit is None else gtsam.Pose3(axis_frame(self._last_fit.point, self._last_fit.direction))
-        try:
-            sigma = np.maximum(ring_point_sigmas(points_base, cov_base, guess), 1e-6)
-        except InputError:  # a point on the guessed axis: the guess is wrong, fall back
-            sigma = np.maximum(ring_point_sigmas(points_base, cov_base), 1e-6)
-        self._bucket.t_ns.append(frame.t_ns)
-        self._bucket.points_base.append(points_base)
-        self._bucket.wall.append(meas.wall_mask[keep])
-        self._bucket.sigma.append(sigma)
-        d = self._dr.distance_at(np.array([frame.t_ns, self._bucket.t_ns[0]]))
-        span_s = (frame.t_ns - self._bucket.t_ns[0]) * 1e-9
+        """Collect a raw frame; close the keyframe after ``keyframe_distance_m`` or ``keyframe_max_interval_s``."""
+        frames = self._bucket.frames
+        frames.append(frame)
+        d = self._dr.distance_at(np.array([frame.t_ns, frames[0].t_ns]))
+        span_s = (frame.t_ns - frames[0].t_ns) * 1e-9
         if abs(d[0] - d[1]) >= self._est.keyframe_distance_m or span_s >= self._est.keyframe_max_interval_s:
             self._close_ring_keyframe()
 
     def _close_ring_keyframe(self) -> None:
+        """The collected frames through the front end at once (:mod:`pipeslam.estimation.ring_keyframes`)."""
         bucket, self._bucket = self._bucket, _RingBucket()
-        if not bucket.t_ns:
+        if not bucket.frames:
             return
-        t_kf = bucket.t_ns[len(bucket.t_ns) // 2]
-        T_map_kf = self._dr.poses_at(np.array([t_kf]))[0]
-        T_frames = self._dr.poses_at(np.asarray(bucket.t_ns, dtype=np.int64))
-        T_kf_frames = invert(T_map_kf) @ T_frames
-        points = np.vstack([transform_points(T, p) for T, p in zip(T_kf_frames, bucket.points_base, strict=True)])
-        wall = np.concatenate(bucket.wall)
-        sigma = np.concatenate(bucket.sigma)
-        self._add_keyframe(t_kf, points[wall], sigma[wall], None, points, sigma, n_frames=len(bucket.t_ns))
+        # each point's σ along the wall normal of the last fitted axis (the base need not
+        # ride on the axis); base x through the base origin until a fit exists
+        fit = self._last_fit
+        guess = None if fit is None else gtsam.Pose3(axis_frame(fit.point, fit.direction))
+        kf = build_ring_keyframe(self._ring, bucket.frames, self._dr.poses_at, guess)
+        if kf is None:
+            return
+        self._add_keyframe(
+            kf.t_ns, kf.points_base[kf.wall], kf.sigma_m[kf.wall], None, kf.points_base, kf.sigma_m,
+            n_frames=kf.n_frames,
+        )
 
     # --- the graph -----------------------------------------------------------
     def _add_keyframe(

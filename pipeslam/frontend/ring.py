@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 
 from pipeslam.config import PipeslamConfig
 from pipeslam.errors import ConfigError, EstimationError
+from pipeslam.frontend.ring_batch import RingBatch, process_frames
 from pipeslam.frontend.ring_circle import robust_circle
 from pipeslam.frontend.ring_fit import RingFit, fit_ring, radial_residuals
 from pipeslam.frontend.ring_reflections import deviation_threshold, reject_reflections
@@ -41,6 +42,7 @@ from pipeslam.frontend.ring_triangulation import (
 from pipeslam.types import RingFrame
 
 __all__ = [
+    "RingBatch",
     "RingCalibration",
     "RingFit",
     "RingFrontend",
@@ -114,6 +116,8 @@ class RingFrontend:
         self._tilt_prior = tilt_prior_from_mounting(self.T_base_ring)
         self._tilt_sigma = float(np.radians(self.settings.tilt_prior_sigma_deg))
         self._history: deque[RingFit] = deque(maxlen=max(self.settings.history_frames, 1))
+        self._batch_history = np.zeros((0, 5))
+        self._rng = np.random.default_rng(0)
         self.counts: dict[str, int] = dict.fromkeys(
             (
                 "frames",
@@ -139,6 +143,20 @@ class RingFrontend:
             multistart=multistart,
             max_iterations=self.settings.fit_max_iterations,
         )
+
+    def process_batch(self, frames: list[RingFrame]) -> RingBatch:
+        """Process a stack of frames at once (:mod:`pipeslam.frontend.ring_batch`), counting them.
+
+        The fast path of a keyframe: masks and point noise, no per-frame fit
+        covariance.  Its reflection history is its own (the frames of earlier
+        calls to this method), separate from :meth:`process`'s.
+        """
+        batch, self._batch_history, counts = process_frames(
+            frames, self.calib, self.settings, self._tilt_prior, self._batch_history, self._rng
+        )
+        for key, value in counts.items():
+            self.counts[key] += value
+        return batch
 
     def process(self, frame: RingFrame) -> RingMeasurement | None:
         """Triangulate, clean and fit one frame; None for a skipped frame (counted)."""

@@ -40,6 +40,7 @@ __all__ = [
     "centre_correct",
     "triangulate",
     "triangulate_with_covariance",
+    "triangulate_with_gradient",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -98,13 +99,41 @@ def centre_correct(
     """Polar image coordinates about the true image centre.
 
     ``(u, v) = (r·cos θ − c_u, r·sin θ − c_v)``; returns ``r_c = ‖(u, v)‖``
-    (px) and ``θ = atan2(v, u)`` (rad), shapes (N,).  NaN radii stay NaN.
+    (px) and ``θ = atan2(v, u)`` (rad), of the radii's shape ((N,) for one
+    frame, (F, N) for a stack).  NaN radii stay NaN.
     """
-    r, a = _check_frame(radii_px, angles_rad)
+    r = np.asarray(radii_px, dtype=float)
+    a = np.asarray(angles_rad, dtype=float)
+    if r.shape != a.shape:
+        raise InputError(f"ring frames: radii_px {r.shape} and angles_rad {a.shape} must have equal shapes")
     u = r * np.cos(a) - center_px[0]
     v = r * np.sin(a) - center_px[1]
     theta = np.where(np.isfinite(r), np.arctan2(v, u), a)
     return np.hypot(u, v), theta
+
+
+def triangulate_with_gradient(
+    radii_px: ArrayLike, angles_rad: ArrayLike, calib: RingCalibration
+) -> tuple[FloatArray, FloatArray, BoolArray, FloatArray]:
+    """Triangulate radii of any shape (S,) — one frame (N,) or a stack (F, N) — with ``g = ∂P/∂r_c``.
+
+    Returns ``points_ring`` (S, 3) m (NaN rows where invalid), ``g`` (S, 3)
+    m/px (NaN where invalid; a point's covariance is ``σ_rc²·g gᵀ``),
+    ``valid`` (S,) (finite radius with r_c > r_p) and the centre-corrected
+    image angles θ (S,) rad.
+    """
+    r_c, theta = centre_correct(radii_px, angles_rad, calib.center_px)
+    r_p = calib.r_p
+    valid = np.isfinite(r_c) & (r_c > r_p)
+    denom = np.where(valid, r_c - r_p, np.nan)
+    x = r_p * calib.baseline_m / denom
+    rho = r_c * x / calib.focal_px
+    cos_t, sin_t = np.cos(theta), np.sin(theta)
+    points = np.stack([x, rho * cos_t, rho * sin_t], axis=-1)
+    dx = -x / denom
+    drho = -x * r_p / (calib.focal_px * denom)
+    g = np.stack([dx, drho * cos_t, drho * sin_t], axis=-1)
+    return points, g, valid, theta
 
 
 def triangulate_with_covariance(
@@ -133,17 +162,8 @@ def triangulate_with_covariance(
     valid : ndarray of bool, shape (N,)
         Finite radius with r_c > r_p.
     """
-    r_c, theta = centre_correct(radii_px, angles_rad, calib.center_px)
-    r_p = calib.r_p
-    valid = np.isfinite(r_c) & (r_c > r_p)
-    denom = np.where(valid, r_c - r_p, np.nan)
-    x = r_p * calib.baseline_m / denom
-    rho = r_c * x / calib.focal_px
-    cos_t, sin_t = np.cos(theta), np.sin(theta)
-    points = np.stack([x, rho * cos_t, rho * sin_t], axis=1)
-    dx = -x / denom
-    drho = -x * r_p / (calib.focal_px * denom)
-    g = np.stack([dx, drho * cos_t, drho * sin_t], axis=1)
+    _check_frame(radii_px, angles_rad)
+    points, g, valid, _ = triangulate_with_gradient(radii_px, angles_rad, calib)
     cov = (sigma_rc_px**2) * g[:, :, None] * g[:, None, :]
     return points, cov, valid
 

@@ -1,0 +1,89 @@
+"""A ring keyframe from the frames it spans: one batch through the front end, points in one base frame.
+
+The estimator collects raw ring frames over ``estimator.keyframe_distance_m``
+of travel and hands them here once: the front end processes them as one
+stack (:meth:`pipeslam.frontend.ring.RingFrontend.process_batch`), the
+reflections are dropped, and every frame's points go into the base frame of
+the keyframe's middle frame through the dead reckoning::
+
+    p_kf = T_map_kf⁻¹ · T_map_base(t_f) · T_base_ring · p_ring
+
+Each point's wall-normal noise ``σᵢ = σ_rc·|n̂ᵢ·gᵢ|`` (``gᵢ = ∂P/∂r_c`` in the
+base frame) is taken along the wall normal of a guessed pipe axis (the last
+fitted axis, :func:`pipeslam.factors.ring.ring_point_sigmas`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import gtsam
+import numpy as np
+from numpy.typing import NDArray
+
+from pipeslam.errors import InputError
+from pipeslam.factors.ring import ring_point_sigmas
+from pipeslam.frontend.ring import RingFrontend
+from pipeslam.geometry import invert
+from pipeslam.types import RingFrame
+
+__all__ = ["RingKeyframe", "build_ring_keyframe"]
+
+FloatArray = NDArray[np.float64]
+PosesAt = Callable[[NDArray[np.int64]], FloatArray]
+
+_SIGMA_FLOOR_M = 1e-6
+
+
+@dataclass(frozen=True, slots=True)
+class RingKeyframe:
+    """``t_ns`` the middle kept frame's stamp; ``points_base`` (M, 3) m in that frame's base
+    frame, reflections removed; ``sigma_m`` (M,) wall-normal noise; ``wall`` (M,) points
+    for the pipe fit (not inward stretches); ``n_frames`` frames that contributed."""
+
+    t_ns: int
+    points_base: FloatArray
+    sigma_m: FloatArray
+    wall: NDArray[np.bool_]
+    n_frames: int
+
+
+def build_ring_keyframe(
+    frontend: RingFrontend,
+    frames: list[RingFrame],
+    poses_at: PosesAt,
+    T_base_axis_guess: gtsam.Pose3 | None,
+) -> RingKeyframe | None:
+    """The keyframe of ``frames`` (module docstring); None when no frame has usable points.
+
+    Parameters
+    ----------
+    frontend : the mission's ring front end (its calibration, settings and reflection history).
+    frames : the raw frames in time order.
+    poses_at : dead reckoning ``T_map_base`` at given times, ``(K,) -> (K, 4, 4)``.
+    T_base_axis_guess : the last fitted pipe axis frame in the base frame, or None
+        (then base x through the base origin).
+    """
+    batch = frontend.process_batch(frames)
+    if not len(batch):
+        return None
+    keep = batch.valid & ~batch.reflection  # (F, N)
+    if not keep.any():
+        return None
+    T_base_ring = frontend.T_base_ring
+    R_br, t_br = T_base_ring[:3, :3], T_base_ring[:3, 3]
+    frame_of = np.nonzero(keep)[0]
+    points_base = batch.points_ring[keep] @ R_br.T + t_br  # (M, 3) in each frame's base
+    g_base = batch.gradient[keep] @ R_br.T
+    cov = frontend.settings.sigma_rc_px**2 * g_base[:, :, None] * g_base[:, None, :]
+    try:
+        sigma = ring_point_sigmas(points_base, cov, T_base_axis_guess, min_sigma_m=_SIGMA_FLOOR_M)
+    except InputError:  # a point on the guessed axis: the guess is wrong, fall back to base x
+        sigma = ring_point_sigmas(points_base, cov, min_sigma_m=_SIGMA_FLOOR_M)
+    t_kf = int(batch.t_ns[len(batch) // 2])
+    T_map_kf = poses_at(np.array([t_kf], dtype=np.int64))[0]
+    T_kf_frames = invert(T_map_kf) @ poses_at(batch.t_ns)  # (F, 4, 4)
+    R, t = T_kf_frames[frame_of, :3, :3], T_kf_frames[frame_of, :3, 3]
+    points_kf = np.einsum("mij,mj->mi", R, points_base) + t
+    return RingKeyframe(t_kf, points_kf, sigma, batch.wall[keep], len(batch))

@@ -10,13 +10,11 @@ the smoother differs, :mod:`pipeslam.estimation.smoother`):
    so a slip becomes an outlier; a base mounted askew to the wheels crabs), and
    the IMU's relative rotation (built-in rotation-only between factor);
 3. the IMU's gravity direction: a built-in ``AttitudeFactorPose3``;
-4. LiDAR only: ICP of the keyframe's wall points against the local map, as a
-   ``BetweenFactorPose3`` with the registration's information; where the
-   axis is fitted only its axial and roll part is kept (the cylinder factors
-   hold the rest of the same wall, :mod:`pipeslam.factors.icp_blind`), and
-   its axial information is divided by the robust scale of its recent
-   disagreement with the encoder (an overconfident registration that slides
-   along a featureless pipe loses its weight);
+4. LiDAR only: the front end's registration of the keyframe against its
+   local map, as a ``BetweenFactorPose3`` with the registration's
+   information, checked against the encoder along the axis and, where the
+   axis is fitted, kept only along the axis and about it
+   (:mod:`pipeslam.estimation.lidar_icp`);
 5. the keyframe's local cylinder fit ties the pose to the current pipe piece's
    axis frame ``A(j)`` (exact axis-line factor, :mod:`pipeslam.factors.axis_line`,
    with the fit's own 4×4 covariance plus the keyframe's frame misregistration)
@@ -46,27 +44,28 @@ from pipeslam.config import PipeslamConfig
 from pipeslam.cylinder import CylinderFit, axis_frame, fit_cylinder
 from pipeslam.errors import EstimationError, PipeslamError
 from pipeslam.estimation.deadreckoning import DeadReckoning
+from pipeslam.estimation.lidar_icp import IcpCheck
 from pipeslam.estimation.pieces import Piece, PieceTracker
 from pipeslam.estimation.ring_keyframes import build_ring_keyframe
 from pipeslam.estimation.smoother import make_smoother
 from pipeslam.factors.axis_line import axis_line_measurement, make_axis_line_factor
 from pipeslam.factors.continuity import make_bend_factor, make_joint_factor
 from pipeslam.factors.cylinder import make_axis_gauge_factor
-from pipeslam.factors.icp import make_icp_factor
-from pipeslam.factors.icp_blind import cylinder_blind_information
 from pipeslam.factors.imu import make_attitude_factor, make_gyro_factor
 from pipeslam.factors.keys import A, C, R, X
-from pipeslam.factors.wheel_calibration import make_calibrated_encoder_factor, make_calibration_prior
-from pipeslam.frontend.registration import LocalMap, register, voxel_downsample
-from pipeslam.geometry import invert, transform_points
+from pipeslam.factors.wheel_calibration import (
+    make_calibrated_encoder_factor,
+    make_calibration_prior,
+)
+from pipeslam.frontend.icp_information import Registration
+from pipeslam.frontend.lidar_preprocess import voxel_downsample
+from pipeslam.geometry import invert
 from pipeslam.products import RunProducts
 from pipeslam.types import EncoderSample, ImuSample, LidarScan, Message, RingFrame, Trajectory
 
 __all__ = ["PipeSlam", "PoseUpdate"]
 
 log = logging.getLogger(__name__)
-
-_ICP_CHECK_WIDTH = 3.0  # Cauchy width of the ICP-encoder axial check, in robust sigmas
 
 
 @dataclass(slots=True)
@@ -153,7 +152,6 @@ class PipeSlam:
         self._T_pred: list[NDArray[np.float64]] = []
         self._last_fit: CylinderFit | None = None
         self._candidate: _LineFit | None = None
-        self._icp_z: deque[float] = deque(maxlen=config.estimator.icp_check_keyframes)
         self._updates: list[PoseUpdate] = []
         self._update_seconds: list[float] = []
         self._work_start: float | None = None
@@ -161,10 +159,7 @@ class PipeSlam:
             from pipeslam.frontend.lidar import LidarFrontend
 
             self._lidar = LidarFrontend(config)
-            self._local_map = LocalMap(
-                voxel_m=config.frontend.lidar.local_map_voxel_m,
-                max_keyframes=config.frontend.lidar.local_map_keyframes,
-            )
+            self._icp = IcpCheck(est.icp_information_scale, est.icp_check_keyframes, est.icp_cylinder_blind_only)
         elif sensor == "ring":
             from pipeslam.frontend.ring import RingFrontend
 
@@ -214,7 +209,7 @@ class PipeSlam:
         map_points = voxel_downsample(kf.points_base, self._est.map_voxel_m)
         lo, hi = self._est.axis_window_m
         window = (wall[:, 0] >= lo) & (wall[:, 0] <= hi)
-        self._add_keyframe(kf.t_ns, wall, sigma, window, map_points, None)
+        self._add_keyframe(kf.t_ns, wall, sigma, window, map_points, None, registration=kf.registration)
 
     # --- ring ----------------------------------------------------------------
     def _ring_frame(self, frame: RingFrame) -> None:
@@ -253,6 +248,7 @@ class PipeSlam:
         map_points_base: NDArray[np.float64],
         map_sigma: NDArray[np.float64] | None,
         n_frames: int = 1,
+        registration: Registration | None = None,
     ) -> None:
         est = self._est
         k = len(self._keyframes)
@@ -262,7 +258,6 @@ class PipeSlam:
         values = gtsam.Values()
         stamps: dict[int, float] = {}
         current = self._smoother.current()
-        self._icp_eigenvalues = None
         step = abs(distance - self._keyframes[-1].distance_m) if k else 0.0
         if k == 0:
             T_init = T_pred
@@ -289,8 +284,8 @@ class PipeSlam:
             pair.insert(X(k - 1), gtsam.Pose3(T_prev_est))
             pair.insert(X(k), gtsam.Pose3(T_init))
             factors.add(make_gyro_factor(X(k - 1), X(k), T_rel[:3, :3], sig_rot, pair))
-            if self.sensor == "lidar" and len(self._local_map) and len(wall_base) >= 7:
-                T_init = self._add_icp(factors, k, wall_base, T_rel, T_init, sig_along, current)
+            if registration is not None:
+                T_init = self._add_icp(factors, k, registration, T_rel, T_init, sig_along, current)
         up = self._dr.up_in_base(t_ns)
         if up is not None:
             # the IMU's attitude error is correlated over attitude_correlation_m of travel: spread
@@ -307,13 +302,8 @@ class PipeSlam:
         self._smoother.add(factors, values, stamps)
         self._T_pred.append(T_pred)
         sigma = map_sigma if map_sigma is not None else None
-        self._keyframes.append(_Keyframe(k, t_ns, distance, map_points_base, sigma, self._icp_eigenvalues))
-        if self.sensor == "lidar":
-            T_prev_new = None
-            if k > 0:
-                est_vals = self._smoother.current()
-                T_prev_new = invert(est_vals.atPose3(X(k - 1)).matrix()) @ est_vals.atPose3(X(k)).matrix()
-            self._local_map.add_keyframe(wall_base, T_prev_new)
+        eigenvalues = None if registration is None else registration.eigenvalues
+        self._keyframes.append(_Keyframe(k, t_ns, distance, map_points_base, sigma, eigenvalues))
         T_now = self._smoother.current().atPose3(X(k)).matrix()
         piece = self._pieces.current
         diameter = 2.0 * float(self._smoother.current().atVector(R(piece.index))[0]) if piece else None
@@ -337,50 +327,21 @@ class PipeSlam:
         sigmas = np.array([sig_tilt, sig_tilt, np.radians(est.first_pose_sigma_yaw_deg), sig_t, sig_t, sig_t])
         return gtsam.PriorFactorPose3(X(0), gtsam.Pose3(T_pred), gtsam.noiseModel.Diagonal.Sigmas(sigmas))
 
-    def _add_icp(self, factors, k, wall_base, T_rel, T_init, sig_along, current):
-        """ICP of the keyframe against the local map, as a between factor on X(k-1), X(k).
+    def _add_icp(self, factors, k, registration: Registration, T_rel, T_init, sig_along, current):
+        """The front end's registration as an ICP factor on X(k-1), X(k); returns the pose to start from.
 
-        The registration's axial information is checked against the encoder:
-        ``z = d·(t_icp − s·m) / √(σ_icp² + σ_enc²)`` (``d`` the pipe axis, or base
-        x without a fit; ``s`` the current scale).  A front end whose axial
-        information is overconfident (a featureless pipe lets ICP slide) shows
-        a robust scale ``1.4826·median|z|`` of the last
-        ``estimator.icp_check_keyframes`` well above 1; the information is
-        divided by its square (never multiplied) and by the Cauchy weight
-        ``1 + (z / (3·scale))²`` of this registration, so the registrations
-        keep the weight their agreement with the encoder earns, and a rare
-        encoder slip against reliable ICP still loses to the ICP.
+        A registration that disagrees with the encoder beyond the check's
+        width (:class:`pipeslam.estimation.lidar_icp.IcpCheck`) leaves the
+        dead-reckoned start ``T_init``; otherwise X(k) starts at X(k-1)·T_prev_curr.
         """
-        cfg = self.config.frontend.lidar
-        try:
-            reg = register(
-                wall_base, self._local_map.points, T_rel,
-                max_correspondence_m=cfg.max_correspondence_m, robust_kernel_m=cfg.robust_kernel_m,
-                max_iterations=cfg.max_iterations, normal_radius_m=cfg.normal_radius_m,
-            )
-        except PipeslamError as err:
-            log.debug("keyframe %d: no ICP factor (%s)", k, err)
-            return T_init
-        information = reg.information * self._est.icp_information_scale
-        T_k_prev = invert(reg.T_target_source)
-        d_prev = self._last_fit.direction if self._last_fit is not None else np.array([1.0, 0.0, 0.0])
-        d_k = T_k_prev[:3, :3] @ d_prev
-        xi_axial = np.concatenate([np.zeros(3), d_k])
-        var_icp = float(xi_axial @ np.linalg.solve(information, xi_axial))
         scale = float(current.atVector(C(0))[0]) if current.exists(C(0)) else 1.0
-        gap = float(d_prev @ (reg.T_target_source[:3, 3] - scale * T_rel[:3, 3]))
-        self._icp_z.append(gap / np.sqrt(var_icp + sig_along**2))
-        inflation = max(1.0, 1.4826 * float(np.median(np.abs(self._icp_z))))
-        if self._est.icp_cylinder_blind_only and self._last_fit is not None:
-            # the last fit's axis (base k-1) carried into base k: the cylinder already gives the rest
-            p_k = transform_points(T_k_prev, self._last_fit.point[None, :])[0]
-            information = cylinder_blind_information(information, d_k, p_k)
-        u = self._icp_z[-1] / (_ICP_CHECK_WIDTH * inflation)  # Cauchy weight of this registration
-        factors.add(make_icp_factor(X(k - 1), X(k), reg.T_target_source, information / (inflation**2 * (1.0 + u**2))))
-        self._icp_eigenvalues = reg.eigenvalues
-        if abs(u) > 1.0:  # this registration slid: start from the dead reckoning
+        axis = None if self._last_fit is None else (self._last_fit.direction, self._last_fit.point)
+        icp = self._icp.factor(X(k - 1), X(k), registration, T_rel[:3, 3], sig_along, scale, axis)
+        factors.add(icp.factor)
+        if icp.slid:
+            log.debug("keyframe %d: ICP disagrees with the encoder by %.1f sigma", k, icp.z)
             return T_init
-        return current.atPose3(X(k - 1)).matrix() @ reg.T_target_source
+        return current.atPose3(X(k - 1)).matrix() @ registration.T_target_source
 
     def _add_axis(self, factors, values, stamps, current, k, T_init, points, sigma, distance, n_frames) -> None:
         est_cfg = self._est

@@ -14,10 +14,21 @@ through ``p`` (3,) along unit ``d`` (3,) in base j's frame, they are
 and their coordinates of a twist ``[ω, v]`` are ``roll = d·ω`` and
 ``axial = d·(v + ω × p) = (p × d)·ω + d·v`` (the axial velocity of the axis
 point), i.e. rows ``L = [[dᵀ, 0], [(p×d)ᵀ, dᵀ]]`` with ``L [ξ_roll, ξ_axial] = I``.
-The ICP's information about them with the other four directions known
-(the axis factors fix those) is the block ``Λ_NN = Nᵀ Λ N``, ``N = [ξ_roll,
-ξ_axial]``; as a 6×6 information it is ``Lᵀ Λ_NN L`` (rank 2), plus
-``floor_rel·λ_max·I`` so that it factorises.
+
+The factor's error ``e`` (6,) enters only through ``c = L e``, so what is kept
+is the ICP's *marginal* information about ``c``: with ``Σ = Λ⁻¹``,
+
+    Λ_kept = Lᵀ (L Σ Lᵀ)⁻¹ L        (rank 2),
+
+plus ``floor_rel·λ_max·I`` so that it factorises.  Not the conditional block
+``Nᵀ Λ N`` (``N = [ξ_roll, ξ_axial]``): that is the information about ``c``
+*given the ICP's own estimate* of the four other directions, and where the
+registration's axial slide is correlated with a tilt or a lateral shift the
+graph does not share, it claims millimetres on an axial step that the
+registration knows to centimetres (measured on the demo mission: slides of
+4–6 cm short entered as a few mm and pulled the encoder scale 2 % short).
+``Λ_kept ≤ Λ`` in the Loewner order.  Eigenvalues of ``Λ`` below
+``1e-12·λ_max`` count as zero (their direction's variance is unbounded).
 """
 
 from __future__ import annotations
@@ -33,7 +44,7 @@ __all__ = ["cylinder_blind_information"]
 def cylinder_blind_information(
     information: ArrayLike, direction: ArrayLike, point: ArrayLike, *, floor_rel: float = 1e-9
 ) -> np.ndarray:
-    """ICP information (6, 6) kept only along the axis slide and the roll about the axis.
+    """ICP marginal information (6, 6) about the axis slide and the roll about the axis only.
 
     Parameters
     ----------
@@ -52,14 +63,13 @@ def cylinder_blind_information(
             f"cylinder_blind_information needs (6, 6), (3,), (3,); got {info.shape}, {d.shape}, {p.shape}"
         )
     d = d / np.linalg.norm(d)
-    pxd = np.cross(p, d)
-    N = np.zeros((6, 2))
-    N[:3, 0], N[3:, 0] = d, pxd
-    N[3:, 1] = d
     L = np.zeros((2, 6))
     L[0, :3] = d
-    L[1, :3], L[1, 3:] = pxd, d
-    sym = 0.5 * (info + info.T)
-    kept = L.T @ (N.T @ sym @ N) @ L
-    lam_max = float(np.linalg.eigvalsh(sym)[-1])
-    return kept + floor_rel * max(lam_max, 0.0) * np.eye(6)
+    L[1, :3], L[1, 3:] = np.cross(p, d), d
+    lam, V = np.linalg.eigh(0.5 * (info + info.T))
+    lam_max = max(float(lam[-1]), 0.0)
+    proj = L @ V  # (2, 6): the blind coordinates of each eigen-direction
+    live = lam > 1e-12 * lam_max
+    cov_c = (proj[:, live] / lam[live]) @ proj[:, live].T  # L Σ Lᵀ
+    kept = L.T @ np.linalg.solve(cov_c, L)
+    return 0.5 * (kept + kept.T) + floor_rel * lam_max * np.eye(6)

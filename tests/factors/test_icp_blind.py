@@ -14,24 +14,43 @@ def _random_info(rng: np.random.Generator) -> np.ndarray:
     return A @ A.T + 0.1 * np.eye(6)
 
 
-def test_keeps_the_information_on_the_blind_twists_and_nothing_across() -> None:
+def _blind_rows(d: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """(2, 6) roll and axial-slide coordinates of a twist (the module's ``L``)."""
+    return np.vstack([np.concatenate([d, np.zeros(3)]), np.concatenate([np.cross(p, d), d])])
+
+
+def test_keeps_the_marginal_information_on_the_blind_twists_and_nothing_across() -> None:
     rng = np.random.default_rng(3)
     info = _random_info(rng)
     d = rng.normal(size=3)
     d /= np.linalg.norm(d)
     p = rng.normal(size=3)
     kept = cylinder_blind_information(info, d, p, floor_rel=0.0)
-    xi_roll = np.concatenate([d, np.cross(p, d)])
-    xi_axial = np.concatenate([np.zeros(3), d])
-    for xi in (xi_roll, xi_axial):  # same quadratic form on the blind twists
-        np.testing.assert_allclose(xi @ kept @ xi, xi @ info @ xi, rtol=1e-12)
-    np.testing.assert_allclose(xi_roll @ kept @ xi_axial, xi_roll @ info @ xi_axial, rtol=1e-12)
+    N = np.column_stack([np.concatenate([d, np.cross(p, d)]), np.concatenate([np.zeros(3), d])])
+    L = _blind_rows(d, p)
+    np.testing.assert_allclose(L @ N, np.eye(2), atol=1e-12)
+    # the kept information about (roll, axial) is the inverse of their marginal covariance
+    np.testing.assert_allclose(np.linalg.inv(N.T @ kept @ N), L @ np.linalg.inv(info) @ L.T, rtol=1e-9)
     # a lateral slide and a tilt about a perpendicular through the axis point carry nothing
     e = np.cross(d, rng.normal(size=3))
     e /= np.linalg.norm(e)
     for xi in (np.concatenate([np.zeros(3), e]), np.concatenate([e, np.cross(p, e)])):
         assert abs(xi @ kept @ xi) < 1e-12 * np.abs(info).max()
     assert np.linalg.matrix_rank(kept, tol=1e-9 * np.abs(kept).max()) == 2
+    # never more than the registration claims, in any direction
+    assert np.linalg.eigvalsh(info - kept).min() > -1e-9 * np.abs(info).max()
+
+
+def test_an_axial_slide_correlated_with_a_tilt_keeps_its_marginal_sigma() -> None:
+    """Axial slide and pitch known only together (σ 50 mm each, ρ = 0.999): the kept axial σ is 50 mm."""
+    d, p = np.array([1.0, 0.0, 0.0]), np.zeros(3)
+    cov = np.diag([1e-6, 0.05**2, 1e-6, 0.05**2, 1e-6, 1e-6])  # [rx ry rz tx ty tz]
+    cov[1, 3] = cov[3, 1] = 0.999 * 0.05 * 0.05  # ry with tx
+    kept = cylinder_blind_information(np.linalg.inv(cov), d, p, floor_rel=0.0)
+    xi_axial = np.array([0.0, 0, 0, 1.0, 0, 0])
+    assert np.sqrt(1.0 / (xi_axial @ kept @ xi_axial)) == pytest.approx(0.05, rel=1e-6)
+    conditional = 1.0 / np.linalg.inv(cov)[3, 3]  # what the conditional block would claim: 2.2 mm
+    assert np.sqrt(conditional) < 0.003
 
 
 def test_floor_makes_it_positive_definite() -> None:

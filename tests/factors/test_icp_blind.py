@@ -30,7 +30,9 @@ def test_keeps_the_marginal_information_on_the_blind_twists_and_nothing_across()
     L = _blind_rows(d, p)
     np.testing.assert_allclose(L @ N, np.eye(2), atol=1e-12)
     # the kept information about (roll, axial) is the inverse of their marginal covariance
-    np.testing.assert_allclose(np.linalg.inv(N.T @ kept @ N), L @ np.linalg.inv(info) @ L.T, rtol=1e-9)
+    np.testing.assert_allclose(
+        np.linalg.inv(N.T @ kept @ N), L @ np.linalg.inv(info) @ L.T, rtol=1e-9
+    )
     # a lateral slide and a tilt about a perpendicular through the axis point carry nothing
     e = np.cross(d, rng.normal(size=3))
     e /= np.linalg.norm(e)
@@ -54,7 +56,9 @@ def test_an_axial_slide_correlated_with_a_tilt_keeps_its_marginal_sigma() -> Non
 
 
 def test_floor_makes_it_positive_definite() -> None:
-    kept = cylinder_blind_information(_random_info(np.random.default_rng(4)), [1.0, 0, 0], [0, 0.1, 0])
+    kept = cylinder_blind_information(
+        _random_info(np.random.default_rng(4)), [1.0, 0, 0], [0, 0.1, 0]
+    )
     np.linalg.cholesky(kept)
 
 

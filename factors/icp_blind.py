@@ -16,9 +16,11 @@ and their coordinates of a twist ``[ω, v]`` are ``roll = d·ω`` and
 point), i.e. rows ``L = [[dᵀ, 0], [(p×d)ᵀ, dᵀ]]`` with ``L [ξ_roll, ξ_axial] = I``.
 
 The factor's error ``e`` (6,) enters only through ``c = L e``, so what is kept
-is the ICP's *marginal* information about ``c``: with ``Σ = Λ⁻¹``,
+is the ICP's *marginal* information about ``c``.  With ``M`` (6, 4) a basis
+of the twists that have no blind coordinate (``L M = 0``), ``e = N c + M b``
+and, in those coordinates, ``Λ_cc = NᵀΛN``, ``Λ_cb = NᵀΛM``, ``Λ_bb = MᵀΛM``:
 
-    Λ_kept = Lᵀ (L Σ Lᵀ)⁻¹ L        (rank 2),
+    Λ_kept = Lᵀ (Λ_cc − Λ_cb Λ_bb⁺ Λ_bc) L        (rank 2; = Lᵀ (L Λ⁻¹ Lᵀ)⁻¹ L for Λ > 0),
 
 plus ``floor_rel·λ_max·I`` so that it factorises.  Not the conditional block
 ``Nᵀ Λ N`` (``N = [ξ_roll, ξ_axial]``): that is the information about ``c``
@@ -26,9 +28,10 @@ plus ``floor_rel·λ_max·I`` so that it factorises.  Not the conditional block
 registration's axial slide is correlated with a tilt or a lateral shift the
 graph does not share, it claims millimetres on an axial step that the
 registration knows to centimetres (measured on the demo mission: slides of
-4–6 cm short entered as a few mm and pulled the encoder scale 2 % short).
-``Λ_kept ≤ Λ`` in the Loewner order.  Eigenvalues of ``Λ`` below
-``1e-12·λ_max`` count as zero (their direction's variance is unbounded).
+4–6 cm short entered as a few mm and moved the encoder scale estimate by 0.8 %).
+``Λ_kept ≤ Λ`` in the Loewner order.  The Schur complement needs no inverse
+of ``Λ``, so a blind direction the registration knows nothing about (a
+featureless pipe's slide, zero information) keeps zero information.
 """
 
 from __future__ import annotations
@@ -66,10 +69,13 @@ def cylinder_blind_information(
     L = np.zeros((2, 6))
     L[0, :3] = d
     L[1, :3], L[1, 3:] = np.cross(p, d), d
-    lam, V = np.linalg.eigh(0.5 * (info + info.T))
-    lam_max = max(float(lam[-1]), 0.0)
-    proj = L @ V  # (2, 6): the blind coordinates of each eigen-direction
-    live = lam > 1e-12 * lam_max
-    cov_c = (proj[:, live] / lam[live]) @ proj[:, live].T  # L Σ Lᵀ
-    kept = L.T @ np.linalg.solve(cov_c, L)
-    return 0.5 * (kept + kept.T) + floor_rel * lam_max * np.eye(6)
+    sym = 0.5 * (info + info.T)
+    N = np.zeros((6, 2))
+    N[:3, 0], N[3:, 0] = d, L[1, :3]
+    N[3:, 1] = d
+    M = np.linalg.svd(L)[2][2:].T  # (6, 4): the twists with no blind coordinate (L M = 0)
+    cc, cb, bb = N.T @ sym @ N, N.T @ sym @ M, M.T @ sym @ M
+    marginal = cc - cb @ np.linalg.pinv(bb, rcond=1e-12, hermitian=True) @ cb.T
+    kept = L.T @ (0.5 * (marginal + marginal.T)) @ L
+    lam_max = max(float(np.linalg.eigvalsh(sym)[-1]), 0.0)
+    return kept + floor_rel * lam_max * np.eye(6)

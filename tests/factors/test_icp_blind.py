@@ -55,6 +55,18 @@ def test_an_axial_slide_correlated_with_a_tilt_keeps_its_marginal_sigma() -> Non
     assert np.sqrt(conditional) < 0.003
 
 
+def test_a_slide_with_no_information_keeps_none() -> None:
+    """A singular registration (nothing along the axis): the kept axial information is zero, finite."""
+    rng = np.random.default_rng(5)
+    A = rng.normal(size=(6, 5))
+    A[3] = 0.0  # no row of the Jacobian moves tx: the slide along x is unobserved
+    info = A @ A.T
+    kept = cylinder_blind_information(info, np.array([1.0, 0, 0]), np.zeros(3), floor_rel=0.0)
+    assert np.all(np.isfinite(kept))
+    assert abs(kept[3, 3]) < 1e-12 * np.abs(info).max()
+    assert kept[0, 0] > 0.0  # the roll keeps what it has
+
+
 def test_floor_makes_it_positive_definite() -> None:
     kept = cylinder_blind_information(
         _random_info(np.random.default_rng(4)), [1.0, 0, 0], [0, 0.1, 0]

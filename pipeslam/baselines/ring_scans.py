@@ -11,8 +11,11 @@ placing them with the wheel encoder (+ IMU).  That is what this module does:
    left out; the kept points are ``RingMeasurement.points_ring`` — every
    valid triangulated point, reflections included, as a user's own
    triangulation would give them (the ICPs' robust kernels face them);
-2. consecutive processed frames are grouped ``frames_per_scan`` at a time
-   (non-overlapping; the last group may be shorter);
+2. consecutive processed frames are grouped ``frames_per_scan`` at a time,
+   a new group every ``stride`` frames (default half a group: consecutive
+   scans share half their frames, as consecutive LiDAR scans share most of
+   their view — with disjoint stacks a scan-to-scan ICP would have no common
+   surface); a last, shorter step closes the mission;
 3. every frame ``j`` of a group is placed in the ring frame of the group's
    **last** frame ``r`` with the caller's encoder + IMU prediction
    ``P(t) = T_odom_base(t)``:
@@ -25,6 +28,7 @@ placing them with the wheel encoder (+ IMU).  That is what this module does:
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Iterable, Iterator
 
 import numpy as np
@@ -45,8 +49,11 @@ FloatArray = NDArray[np.float64]
 DEFAULT_FRAMES_PER_SCAN = 10
 
 
-def _stack(group: list[RingMeasurement], poses_at: PosesAt, T_base_ring: FloatArray) -> LidarScan:
+def _stack(
+    group: Iterable[RingMeasurement], poses_at: PosesAt, T_base_ring: FloatArray
+) -> LidarScan:
     """One scan from a group of measurements, in the ring frame of the last one (steps 3–4)."""
+    group = list(group)
     t_ns = np.array([m.t_ns for m in group], dtype=np.int64)
     P = sample_poses(poses_at, t_ns)  # (F, 4, 4) T_odom_base
     T_rr = invert(T_base_ring) @ invert(P[-1]) @ P @ T_base_ring  # (F, 4, 4) T_ring_r_ring_j
@@ -67,6 +74,7 @@ def ring_scans(
     config: PipeslamConfig,
     *,
     frames_per_scan: int = DEFAULT_FRAMES_PER_SCAN,
+    stride: int | None = None,
 ) -> Iterator[LidarScan]:
     """Stream ring frames as stacked point-cloud scans in the ring frame (module docstring).
 
@@ -76,21 +84,29 @@ def ring_scans(
     poses_at : encoder + IMU prediction ``T_odom_base`` at given times, ``(K,) -> (K, 4, 4)``.
     config : the run's config (``ring.*`` calibration and extrinsic, ``frontend.ring``).
     frames_per_scan : processed frames per scan, ≥ 1.
+    stride : processed frames from one scan to the next, 1 … ``frames_per_scan``
+        (default ``max(frames_per_scan // 2, 1)``).
 
-    Raises :class:`ConfigError` for ``frames_per_scan < 1`` or a missing ring calibration key.
+    Raises :class:`ConfigError` for ``frames_per_scan`` or ``stride`` out of
+    range, or a missing ring calibration key.
     """
-    if frames_per_scan < 1:
-        raise ConfigError(f"frames_per_scan: expected at least 1, got {frames_per_scan}")
+    step = max(frames_per_scan // 2, 1) if stride is None else stride
+    if frames_per_scan < 1 or not 1 <= step <= frames_per_scan:
+        raise ConfigError(
+            f"frames_per_scan {frames_per_scan}, stride {stride}: expected 1 <= stride <= frames_per_scan"
+        )
     frontend = RingFrontend(config)
     T_base_ring = config.ring.extrinsic.T_base_sensor
-    group: list[RingMeasurement] = []
+    group: deque[RingMeasurement] = deque(maxlen=frames_per_scan)
+    fresh = 0  # frames added since the last scan
     for frame in frames:
         measurement = frontend.process(frame)
         if measurement is None or len(measurement.points_ring) == 0:
             continue
         group.append(measurement)
-        if len(group) == frames_per_scan:
+        fresh += 1
+        if len(group) == frames_per_scan and fresh >= step:
             yield _stack(group, poses_at, T_base_ring)
-            group = []
-    if group:
+            fresh = 0
+    if fresh:
         yield _stack(group, poses_at, T_base_ring)

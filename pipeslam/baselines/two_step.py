@@ -67,6 +67,9 @@ def _icp(
             robust_kernel_m=threshold_m,
             max_iterations=cfg.max_iterations,
             normal_radius_m=cfg.normal_radius_m,
+            # the paper uses the pose only; small patches keep pipeslam's information
+            # estimate (not used here) from refusing a small pipe's few patches
+            patch_m=0.25 * cfg.normal_radius_m,
         ).T_target_source
     except EstimationError as err:
         log.warning("two_step baseline: ICP failed (%s); keeping its initial transform", err)

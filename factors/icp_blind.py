@@ -41,7 +41,41 @@ from numpy.typing import ArrayLike
 
 from pipeslam.errors import InputError
 
-__all__ = ["cylinder_blind_information"]
+__all__ = ["blind_marginal_information", "cylinder_blind_information"]
+
+
+def blind_marginal_information(
+    information: ArrayLike, direction: ArrayLike, point: ArrayLike
+) -> np.ndarray:
+    """Marginal information (2, 2) of the blind coordinates ``c = [roll, axial] = L e``.
+
+    ``Λ_cc − Λ_cb Λ_bb⁺ Λ_bc`` (module docstring), symmetric; zero where the
+    registration holds nothing.  Shapes as :func:`cylinder_blind_information`.
+    """
+    info = np.asarray(information, dtype=float)
+    d = np.asarray(direction, dtype=float)
+    p = np.asarray(point, dtype=float)
+    if info.shape != (6, 6) or d.shape != (3,) or p.shape != (3,):
+        raise InputError(
+            f"cylinder_blind_information needs (6, 6), (3,), (3,); got {info.shape}, {d.shape}, {p.shape}"
+        )
+    L = _blind_rows(d / np.linalg.norm(d), p)
+    N = np.zeros((6, 2))
+    N[:3, 0], N[3:, 0] = L[0, :3], L[1, :3]
+    N[3:, 1] = L[1, 3:]
+    M = np.linalg.svd(L)[2][2:].T  # (6, 4): the twists with no blind coordinate (L M = 0)
+    sym = 0.5 * (info + info.T)
+    cc, cb, bb = N.T @ sym @ N, N.T @ sym @ M, M.T @ sym @ M
+    marginal = cc - cb @ np.linalg.pinv(bb, rcond=1e-12, hermitian=True) @ cb.T
+    return 0.5 * (marginal + marginal.T)
+
+
+def _blind_rows(d: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """``L`` (2, 6) for the unit axis direction ``d`` through ``p``."""
+    L = np.zeros((2, 6))
+    L[0, :3] = d
+    L[1, :3], L[1, 3:] = np.cross(p, d), d
+    return L
 
 
 def cylinder_blind_information(
@@ -58,24 +92,9 @@ def cylinder_blind_information(
     floor_rel : float
         Information ``floor_rel·λ_max`` added on every direction (keeps it positive definite).
     """
-    info = np.asarray(information, dtype=float)
+    marginal = blind_marginal_information(information, direction, point)
     d = np.asarray(direction, dtype=float)
-    p = np.asarray(point, dtype=float)
-    if info.shape != (6, 6) or d.shape != (3,) or p.shape != (3,):
-        raise InputError(
-            f"cylinder_blind_information needs (6, 6), (3,), (3,); got {info.shape}, {d.shape}, {p.shape}"
-        )
-    d = d / np.linalg.norm(d)
-    L = np.zeros((2, 6))
-    L[0, :3] = d
-    L[1, :3], L[1, 3:] = np.cross(p, d), d
-    sym = 0.5 * (info + info.T)
-    N = np.zeros((6, 2))
-    N[:3, 0], N[3:, 0] = d, L[1, :3]
-    N[3:, 1] = d
-    M = np.linalg.svd(L)[2][2:].T  # (6, 4): the twists with no blind coordinate (L M = 0)
-    cc, cb, bb = N.T @ sym @ N, N.T @ sym @ M, M.T @ sym @ M
-    marginal = cc - cb @ np.linalg.pinv(bb, rcond=1e-12, hermitian=True) @ cb.T
-    kept = L.T @ (0.5 * (marginal + marginal.T)) @ L
-    lam_max = max(float(np.linalg.eigvalsh(sym)[-1]), 0.0)
-    return kept + floor_rel * lam_max * np.eye(6)
+    L = _blind_rows(d / np.linalg.norm(d), np.asarray(point, dtype=float))
+    sym = np.asarray(information, dtype=float)
+    lam_max = max(float(np.linalg.eigvalsh(0.5 * (sym + sym.T))[-1]), 0.0)
+    return L.T @ marginal @ L + floor_rel * lam_max * np.eye(6)

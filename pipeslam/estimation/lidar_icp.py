@@ -17,8 +17,10 @@ here before it enters the graph:
   ``k-1`` (base x without a fit), ``t`` the registered translation, ``m`` the
   dead-reckoned one and ``s`` the current encoder scale,
 
-      z = d·(t − s·m) / √(σ_icp² + σ_enc²),   σ_icp² = ξᵀ Λ⁻¹ ξ,  ξ = [0, d_k],
+      z = d·(t − s·m) / √(σ_icp² + σ_enc²),
 
+  (``σ_icp`` the registration's marginal σ of the axial slide, infinite where it
+  holds nothing; :func:`pipeslam.factors.icp_blind.blind_marginal_information`)
   and over the last ``check_keyframes`` registrations the robust scale
   ``c = max(1, 1.4826·median|z|)``.  The information is multiplied by
   ``information_scale / (c² · (1 + (z / (3c))²))``: a front end whose axial
@@ -39,7 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeslam.factors.icp import make_icp_factor
-from pipeslam.factors.icp_blind import cylinder_blind_information
+from pipeslam.factors.icp_blind import blind_marginal_information, cylinder_blind_information
 from pipeslam.frontend.icp_information import Registration
 from pipeslam.geometry import invert, transform_points
 
@@ -112,17 +114,20 @@ class IcpCheck:
         """
         T = registration.T_target_source
         T_curr_prev = invert(T)
-        d_prev = np.array([1.0, 0.0, 0.0]) if axis_prev is None else axis_prev[0]
+        d_prev, p_prev = (
+            (np.array([1.0, 0.0, 0.0]), np.zeros(3)) if axis_prev is None else axis_prev
+        )
         d_curr = T_curr_prev[:3, :3] @ d_prev
-        xi_axial = np.concatenate([np.zeros(3), d_curr])
+        p_curr = transform_points(T_curr_prev, p_prev[None, :])[0]
         information = registration.information
-        var_icp = float(xi_axial @ np.linalg.solve(information, xi_axial))
+        blind = blind_marginal_information(information, d_curr, p_curr)
+        info_axial = blind[1, 1] - (blind[0, 1] ** 2 / blind[0, 0] if blind[0, 0] > 0.0 else 0.0)
+        var_icp = 1.0 / info_axial if info_axial > 0.0 else np.inf
         gap = float(d_prev @ (T[:3, 3] - encoder_scale * t_prev_curr_pred))
         z = gap / np.sqrt(var_icp + sigma_along_m**2)
         self._z.append(z)
         inflation = max(1.0, 1.4826 * float(np.median(np.abs(self._z))))
         if self._blind_only and axis_prev is not None:
-            p_curr = transform_points(T_curr_prev, axis_prev[1][None, :])[0]
             information = cylinder_blind_information(information, d_curr, p_curr)
         u = z / (_CHECK_WIDTH * inflation)
         weight = self._scale / (inflation**2 * (1.0 + u**2))

@@ -186,6 +186,9 @@ class RingFrontendConfig(_Section):
         False, description="fit the cos/sin 2phi ovality of each ring (leaves the tilt to its prior)"
     )
     fit_max_iterations: int = Field(30, ge=1)
+    keyframe_fit_max_points: int = Field(
+        1500, ge=30, description="wall points (an even subsample) a ring keyframe's cylinder fit uses; the map keeps all"
+    )
 
 
 class FrontendConfig(_Section):

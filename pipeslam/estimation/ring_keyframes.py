@@ -11,6 +11,14 @@ the keyframe's middle frame through the dead reckoning::
 Each point's wall-normal noise ``σᵢ = σ_rc·|n̂ᵢ·gᵢ|`` (``gᵢ = ∂P/∂r_c`` in the
 base frame) is taken along the wall normal of a guessed pipe axis (the last
 fitted axis, :func:`pipeslam.factors.ring.ring_point_sigmas`).
+
+The keyframe's cylinder fit needs far fewer points than the map: its
+axis-line factor is limited by the frames' misregistration and the sigma
+floors, not by the number of points (a fit's own σ shrinks as 1/√n, already
+~10 µm at a thousand ring points against a 0.2 mm floor).  ``fit`` marks an
+even subsample of at most ``frontend.ring.keyframe_fit_max_points`` wall
+points (every k-th in frame and ring order, so every frame and angle stays
+represented).
 """
 
 from __future__ import annotations
@@ -39,13 +47,15 @@ _SIGMA_FLOOR_M = 1e-6
 @dataclass(frozen=True, slots=True)
 class RingKeyframe:
     """``t_ns`` the middle kept frame's stamp; ``points_base`` (M, 3) m in that frame's base
-    frame, reflections removed; ``sigma_m`` (M,) wall-normal noise; ``wall`` (M,) points
-    for the pipe fit (not inward stretches); ``n_frames`` frames that contributed."""
+    frame, reflections removed; ``sigma_m`` (M,) wall-normal noise; ``wall`` (M,) wall points
+    (not inward stretches); ``fit`` (M,) the subsample of them for the keyframe's cylinder
+    fit; ``n_frames`` frames that contributed."""
 
     t_ns: int
     points_base: FloatArray
     sigma_m: FloatArray
     wall: NDArray[np.bool_]
+    fit: NDArray[np.bool_]
     n_frames: int
 
 
@@ -86,4 +96,9 @@ def build_ring_keyframe(
     T_kf_frames = invert(T_map_kf) @ poses_at(batch.t_ns)  # (F, 4, 4)
     R, t = T_kf_frames[frame_of, :3, :3], T_kf_frames[frame_of, :3, 3]
     points_kf = np.einsum("mij,mj->mi", R, points_base) + t
-    return RingKeyframe(t_kf, points_kf, sigma, batch.wall[keep], len(batch))
+    wall = batch.wall[keep]
+    n_wall = int(wall.sum())
+    stride = -(-n_wall // frontend.settings.keyframe_fit_max_points)  # ceil
+    fit = wall.copy()
+    fit[np.flatnonzero(wall)[np.arange(n_wall) % stride != 0]] = False
+    return RingKeyframe(t_kf, points_kf, sigma, wall, fit, len(batch))

@@ -234,7 +234,7 @@ class PipeSlam:
         if kf is None:
             return
         self._add_keyframe(
-            kf.t_ns, kf.points_base[kf.wall], kf.sigma_m[kf.wall], None, kf.points_base, kf.sigma_m,
+            kf.t_ns, kf.points_base[kf.fit], kf.sigma_m[kf.fit], None, kf.points_base, kf.sigma_m,
             n_frames=kf.n_frames,
         )
 

@@ -36,7 +36,8 @@ frontend:
     feature_bias_rel: 1.0, source_voxel_m: 0.03, icp_prior_sigma_m: 0.01, icp_prior_sigma_deg: 0.5,
     local_map_keyframes: 5, local_map_voxel_m: 0.01}
   ring: {sigma_rc_px: 0.3, min_valid_points: 20, deviation_sigma: 4.0, deviation_min_m: 0.001,
-    history_frames: 5, tilt_prior_sigma_deg: 5.0, fit_ovality: false, fit_max_iterations: 30}
+    history_frames: 5, tilt_prior_sigma_deg: 5.0, fit_ovality: false, fit_max_iterations: 30,
+    keyframe_fit_max_points: 1500}
 estimator:
   keyframe_distance_m: 0.03
   keyframe_max_interval_s: 2.0

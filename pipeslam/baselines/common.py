@@ -14,7 +14,7 @@ from pipeslam.baselines.ring_scans import DEFAULT_FRAMES_PER_SCAN, ring_scans
 from pipeslam.config import PipeslamConfig
 from pipeslam.errors import InputError
 from pipeslam.frontend.deskew import PosesAt
-from pipeslam.frontend.lidar_preprocess import voxel_downsample
+from pipeslam.frontend.lidar_preprocess import voxel_downsample, voxel_downsample_indexed
 from pipeslam.geometry import make_transform, matrix_from_rpy, rpy_from_matrix, transform_points
 from pipeslam.types import LidarScan, RingFrame
 
@@ -78,21 +78,57 @@ def level_first_pose(T_odom_base0: NDArray) -> FloatArray:
 
 
 class MapAccumulator:
-    """Collects each pose's points in the map frame, voxelised per pose to ``voxel_m``."""
+    """The map cloud of a scan-registration baseline: every pose's points in one voxel grid.
 
-    def __init__(self, voxel_m: float) -> None:
+    Each pose's points are voxelised to ``voxel_m`` on their own, then merged
+    into one map-frame grid of the same voxels (what a user of a LiDAR
+    odometry would do with its registered scans): a voxel's point is the
+    mean of the per-pose points in it, and its pose index the **last** pose
+    that saw it (the nearest, for a sensor looking ahead).  Pending points are
+    merged whenever they exceed ``compact_points``, so memory stays that of
+    the map, not of every scan.
+    """
+
+    def __init__(self, voxel_m: float, *, compact_points: int = 1_000_000) -> None:
         self.voxel_m = voxel_m
+        self.compact_points = compact_points
         self._points: list[FloatArray] = []
+        self._weight: list[FloatArray] = []
         self._index: list[NDArray[np.int64]] = []
+        self._pending = 0
 
     def add(self, pose_index: int, T_map_frame: FloatArray, points_frame: FloatArray) -> None:
         """Add points (N, 3) given in a frame posed at ``T_map_frame``, seen from pose ``pose_index``."""
         pts = voxel_downsample(transform_points(T_map_frame, points_frame), self.voxel_m)
         self._points.append(pts)
+        self._weight.append(np.ones(len(pts)))
         self._index.append(np.full(len(pts), pose_index, dtype=np.int64))
+        self._pending += len(pts)
+        if self._pending > self.compact_points:
+            self._compact()
+
+    def _compact(self) -> None:
+        """Merge everything into one point per voxel: weighted mean, last pose index."""
+        points, weight, index = (
+            np.vstack(self._points),
+            np.concatenate(self._weight),
+            np.concatenate(self._index),
+        )
+        _, voxel = voxel_downsample_indexed(points, self.voxel_m)
+        n = int(voxel.max()) + 1
+        total = np.bincount(voxel, weight, n).astype(float)
+        merged = (
+            np.column_stack([np.bincount(voxel, weight * points[:, k], n) for k in range(3)])
+            / total[:, None]
+        )
+        last = np.zeros(n, dtype=np.int64)
+        np.maximum.at(last, voxel, index)
+        self._points, self._weight, self._index = [merged], [total], [last]
+        self._pending = 0
 
     def result(self) -> tuple[FloatArray, NDArray[np.int64]]:
-        """All points (M, 3) in the map frame and the pose index (M,) each was seen from."""
+        """The map points (M, 3) in the map frame and the pose index (M,) of each (see the class)."""
         if not self._points:
             return np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
-        return np.vstack(self._points), np.concatenate(self._index)
+        self._compact()
+        return self._points[0], self._index[0]

@@ -34,9 +34,10 @@ def _check_products(products, truth, scans, method, lateral_m):
     T_true = truth(traj.t_ns)  # the synthetic world starts level with yaw 0: map = world
     lateral = np.linalg.norm(traj.positions[:, 1:] - T_true[:, 1:3, 3], axis=1)
     assert lateral.max() < lateral_m
-    # the map lies on the true wall (extrinsic and chaining right, joint grooves aside)
+    # the map lies on the true wall (extrinsic and chaining right, joint grooves aside; one
+    # merged voxel grid over all poses, so a drifting pose smears it a little)
     res = np.abs(cylinder_residual(products.points_map, RADIUS))
-    assert np.median(res) < 0.003
+    assert np.median(res) < 0.004
     assert products.point_pose_index.shape == (len(products.points_map),)
     assert products.point_pose_index.max() == len(traj) - 1
 

@@ -130,6 +130,9 @@ class LidarFrontendConfig(_Section):
     sor_neighbors: int = Field(16, ge=2, description="neighbours for the outlier statistic")
     sor_std_ratio: float = Field(3.0, gt=0.0, description="drop points beyond mean + k*std")
     sor_voxel_m: float = Field(0.0, ge=0.0, description="LiDAR front end: outlier statistic among voxels of this size (0 = the keyframe voxels)")
+    sor_cell_m: float = Field(
+        0.02, gt=0.0, description="LiDAR front end: only single-return voxels alone in a cube of this edge are judged outliers"
+    )
     voxel_m: float = Field(0.01, ge=0.0, description="keyframe voxel size (0 = no downsampling)")
     deskew: bool = Field(True, description="motion-compensate points with per-point times")
     deskew_knots: int = Field(16, ge=2, description="predicted poses sampled across a frame")
@@ -148,8 +151,8 @@ class LidarFrontendConfig(_Section):
     max_correspondence_m: float = Field(0.05, gt=0.0, description="ICP correspondence distance")
     robust_kernel_m: float = Field(0.02, gt=0.0, description="Tukey kernel width of the ICP")
     max_iterations: int = Field(30, ge=1)
-    icp_tolerance: float = Field(
-        1e-5, gt=0.0, description="ICP stops when no pose component of a step exceeds this (m, rad)"
+    icp_tolerance_chi2: float = Field(
+        0.1, ge=0.0, description="ICP stops when a step lowers the cost by less than this (chi-square units)"
     )
     normal_radius_m: float = Field(0.05, gt=0.0, description="radius for target normals")
     information_patch_m: float = Field(

@@ -27,7 +27,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeslam.errors import InputError
-from pipeslam.geometry import invert, so3_log, transform_points
+from pipeslam.frontend.lidar_points import transform
+from pipeslam.geometry import invert, so3_log
 
 __all__ = ["PosesAt", "deskew_to_base", "deskew_to_odom", "sample_poses"]
 
@@ -70,10 +71,10 @@ def deskew_to_odom(
         raise InputError(f"point_t_ns: expected shape ({len(points_lidar)},), got {t.shape}")
     if len(t) == 0:
         return np.zeros((0, 3))
-    points_base = transform_points(T_base_lidar, points_lidar)
+    points_base = transform(T_base_lidar, points_lidar)
     t0, t1 = int(t.min()), int(t.max())
     if t1 == t0:
-        return transform_points(sample_poses(poses_at, np.array([t0]))[0], points_base)
+        return transform(sample_poses(poses_at, np.array([t0]))[0], points_base)
     knot_t = np.linspace(t0, t1, knots).round().astype(np.int64)
     T_k = sample_poses(poses_at, knot_t)
     D = invert(T_k[0]) @ T_k
@@ -81,7 +82,7 @@ def deskew_to_odom(
     t_rel, knot_rel = (t - t0).astype(float), (knot_t - t0).astype(float)
     theta = np.column_stack([np.interp(t_rel, knot_rel, theta_k[:, i]) for i in range(3)])
     u = np.column_stack([np.interp(t_rel, knot_rel, u_k[:, i]) for i in range(3)])
-    return transform_points(T_k[0], _rotate(theta, points_base) + u)
+    return transform(T_k[0], _rotate(theta, points_base) + u)
 
 
 def _rotate(theta: FloatArray, points: FloatArray) -> FloatArray:
@@ -111,4 +112,4 @@ def deskew_to_base(
     """Points (N, 3) in the base frame at ``t_ref_ns``: ``T_odom_base(t_ref)⁻¹ · p_odom``."""
     p_odom = deskew_to_odom(points_lidar, point_t_ns, poses_at, T_base_lidar, knots=knots)
     T_ref = sample_poses(poses_at, np.array([t_ref_ns], dtype=np.int64))[0]
-    return transform_points(invert(T_ref), p_odom)
+    return transform(invert(T_ref), p_odom)

@@ -9,7 +9,7 @@ from numpy.typing import NDArray
 
 from pipeslam.errors import EstimationError
 from pipeslam.frontend.icp_terms import _check_weight, _Matches, _normal_equations, _Surfaces
-from pipeslam.geometry import transform_points
+from pipeslam.frontend.lidar_points import transform
 
 __all__ = ["Registration"]
 
@@ -70,7 +70,7 @@ def _cylinder_term(
 ) -> FloatArray:
     """``Σ_c B_c C_c B_cᵀ``: the target cylinders' own errors in score space (P, P)."""
     out = np.zeros((J.shape[1], J.shape[1]))
-    moved = transform_points(T, m.p)
+    moved = transform(T, m.p)
     for c in np.flatnonzero(seen[6:]):
         on = (m.cylinder == c) & (w > 0)
         cov = surfaces.covariances[c]

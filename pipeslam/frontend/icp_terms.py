@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from pipeslam.errors import EstimationError, InputError
-from pipeslam.geometry import transform_points
+from pipeslam.frontend.lidar_points import transform
 
 FloatArray = NDArray[np.float64]
 
@@ -110,7 +110,7 @@ def _correspondences(
     point on a cylinder the moved source point's projection on that cylinder
     (at its fitted radius) and its radial direction.
     """
-    moved = transform_points(T, src)
+    moved = transform(T, src)
     idx = np.full(len(src), -1)
     for label, (tree, rows) in target.trees.items():
         mine = np.flatnonzero(labels == label)
@@ -149,7 +149,7 @@ def _normal_equations(
     point on cylinder ``c``, whose Jacobian column is −1.
     """
     on = m.cylinder >= 0
-    r = np.einsum("ij,ij->i", m.n, transform_points(T, m.p) - m.q)
+    r = np.einsum("ij,ij->i", m.n, transform(T, m.p) - m.q)
     r[on] -= dR[m.cylinder[on]]
     w = np.clip(1.0 - (r / robust_kernel_m) ** 2, 0.0, None) ** 2
     a = m.n @ T[:3, :3]  # rows a_i = Rᵀ n_i

@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from pipeslam.geometry import invert, so3_log, transform_points
+from pipeslam.frontend.lidar_points import row_norms, transform
+from pipeslam.geometry import invert, so3_log
 
 __all__ = ["AggregatedKeyframe", "KeyframeAggregator"]
 
@@ -102,14 +103,14 @@ class KeyframeAggregator:
             return None
         T_odom_base = self._last_pose
         T_base_odom = invert(T_odom_base)
-        points = transform_points(T_base_odom, np.vstack([f.points_odom for f in self._frames]))
+        points = transform(T_base_odom, np.vstack([f.points_odom for f in self._frames]))
         origins = np.repeat(
-            transform_points(T_base_odom, np.array([f.origin_odom for f in self._frames])),
+            transform(T_base_odom, np.array([f.origin_odom for f in self._frames])),
             [len(f.points_odom) for f in self._frames],
             axis=0,
         )
         rays = points - origins
-        norms = np.linalg.norm(rays, axis=1, keepdims=True)
+        norms = row_norms(rays)[:, None]
         keyframe = AggregatedKeyframe(
             t_ns=self._frames[-1].t_ns,
             points_base=points,

@@ -65,9 +65,10 @@ from pipeslam.config import PipeslamConfig
 from pipeslam.errors import EstimationError
 from pipeslam.frontend.deskew import PosesAt, deskew_to_odom, sample_poses
 from pipeslam.frontend.keyframes import AggregatedKeyframe, KeyframeAggregator
+from pipeslam.frontend.lidar_points import row_norms, transform
 from pipeslam.frontend.lidar_preprocess import (
+    isolated_outlier_mask,
     preprocess_scan,
-    single_return_outlier_mask,
     statistical_outlier_mask,
     voxel_downsample_indexed,
     voxel_reduce,
@@ -81,7 +82,7 @@ from pipeslam.frontend.local_fit import (
 )
 from pipeslam.frontend.local_map import LocalMap, estimate_normals, first_per_voxel
 from pipeslam.frontend.registration import Registration, register
-from pipeslam.geometry import invert, transform_points
+from pipeslam.geometry import invert
 from pipeslam.types import LidarScan
 
 __all__ = ["LidarFrontend", "LidarKeyframe", "run_lidar_frontend"]
@@ -163,8 +164,8 @@ class LidarFrontend:
                 knots=self.cfg.deskew_knots,
             )
         else:
-            points_odom = transform_points(T_odom_lidar, clean.points_lidar)
-        ranges = np.linalg.norm(clean.points_lidar, axis=1)
+            points_odom = transform(T_odom_lidar, clean.points_lidar)
+        ranges = row_norms(clean.points_lidar)
         if self._aggregator.add(scan.t_ns, points_odom, ranges, T_odom_lidar, T_odom_base):
             return self._finish(self._aggregator.close())
         return None
@@ -197,8 +198,13 @@ class LidarFrontend:
                     parent
                 ]
             else:
-                keep = single_return_outlier_mask(
-                    points, grid.counts, cfg.sor_neighbors, cfg.sor_std_ratio, seed=agg.t_ns
+                keep = isolated_outlier_mask(
+                    points,
+                    grid.counts,
+                    cfg.sor_neighbors,
+                    cfg.sor_std_ratio,
+                    cell_m=cfg.sor_cell_m,
+                    seed=agg.t_ns,
                 )
             points, picked, range_m, ray = points[keep], picked[keep], range_m[keep], ray[keep]
         divergence = np.radians(cfg.beam_divergence_deg)
@@ -270,7 +276,7 @@ class LidarFrontend:
                 max_correspondence_m=cfg.max_correspondence_m,
                 robust_kernel_m=self._kernel_m,
                 max_iterations=cfg.max_iterations,
-                tolerance=cfg.icp_tolerance,
+                tolerance_chi2=cfg.icp_tolerance_chi2,
                 normal_radius_m=cfg.normal_radius_m,
                 patch_m=cfg.information_patch_m,
                 plane_bias_rel=cfg.feature_bias_rel,

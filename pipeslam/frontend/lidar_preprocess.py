@@ -15,7 +15,7 @@
    times fewer points than the raw frames it gathers, and a mid-air outlier
    stays isolated there), with :func:`voxel_reduce` (centroids, per-voxel
    sums and one random member per voxel from one sort) and
-   :func:`single_return_outlier_mask` (the statistic only where an outlier
+   :func:`isolated_outlier_mask` (the statistic only where an outlier
    can be).
 
 Points stay in the LiDAR frame; per-point times and attributes follow them.
@@ -36,9 +36,9 @@ from pipeslam.types import LidarScan
 __all__ = [
     "CleanScan",
     "VoxelGrid",
+    "isolated_outlier_mask",
     "preprocess_scan",
     "range_mask",
-    "single_return_outlier_mask",
     "statistical_outlier_mask",
     "tag_mask",
     "voxel_downsample",
@@ -88,13 +88,14 @@ def statistical_outlier_mask(
     return mean_d <= mean_d.mean() + std_ratio * mean_d.std()
 
 
-def single_return_outlier_mask(
+def isolated_outlier_mask(
     points: FloatArray,
     counts: NDArray[np.int64],
     neighbors: int,
     std_ratio: float,
     *,
-    sample: int = 2000,
+    cell_m: float,
+    sample: int = 1000,
     seed: int = 0,
 ) -> NDArray[np.bool_]:
     """Statistical outlier removal (step 3) of voxel centroids, judged only where an outlier can be.
@@ -104,24 +105,35 @@ def single_return_outlier_mask(
     ``d̄_i`` to the ``neighbors`` nearest other centroids; drop
     ``d̄_i > mean(d̄) + std_ratio · std(d̄)``), with two shortcuts: the mean
     and standard deviation are taken over a seeded random ``sample`` of the
-    centroids, and ``d̄_i`` is computed only for voxels holding a single raw
-    return.  A multipath or dust return lies at a random range, alone in its
-    voxel; a voxel that holds two or more returns is a surface seen twice,
-    and is kept (what the full statistic removes among those are sparse real
-    surface at the edge of the view).  Returns (M,) True for inliers.
+    centroids, and ``d̄_i`` is computed only for isolated voxels: those that
+    hold a single raw return and share their cube of edge ``cell_m`` with no
+    other voxel.  A multipath or dust return lies at a random range, alone;
+    a voxel of two or more returns, or with a neighbour within
+    ``√3 · cell_m``, is surface, and is kept (what the full statistic removes
+    among those is sparse real surface at the edge of the view: on the lab
+    mission a third of its removals).  Returns (M,) True for inliers.
     """
     n = len(points)
     if n <= neighbors:
         return np.ones(n, dtype=bool)
+    keys = np.floor(points / cell_m).astype(np.int64)
+    keys -= keys.min(axis=0)
+    extent = keys.max(axis=0) + 1
+    if float(np.prod(extent.astype(float))) < 2.0**62:
+        linear = (keys[:, 0] * extent[1] + keys[:, 1]) * extent[2] + keys[:, 2]
+        _, cell, per_cell = np.unique(linear, return_inverse=True, return_counts=True)
+    else:
+        _, cell, per_cell = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    candidates = np.flatnonzero((counts == 1) & (per_cell[cell.ravel()] == 1))
+    keep = np.ones(n, dtype=bool)
+    if len(candidates) == 0:
+        return keep
     tree = cKDTree(points, balanced_tree=False)
     rows = np.random.default_rng(seed).choice(n, min(sample, n), replace=False)
     d_sample = tree.query(points[rows], k=neighbors + 1)[0][:, 1:].mean(axis=1)
     threshold = d_sample.mean() + std_ratio * d_sample.std()
-    keep = np.ones(n, dtype=bool)
-    single = np.flatnonzero(counts == 1)
-    if len(single):
-        d_single = tree.query(points[single], k=neighbors + 1)[0][:, 1:].mean(axis=1)
-        keep[single] = d_single <= threshold
+    d_candidates = tree.query(points[candidates], k=neighbors + 1)[0][:, 1:].mean(axis=1)
+    keep[candidates] = d_candidates <= threshold
     return keep
 
 

@@ -16,7 +16,8 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from pipeslam.errors import InputError
-from pipeslam.geometry import invert, transform_points
+from pipeslam.frontend.lidar_points import transform
+from pipeslam.geometry import invert
 
 __all__ = ["LocalMap", "check_points", "estimate_normals", "first_per_voxel"]
 
@@ -222,12 +223,12 @@ class _Cloud:
         self.T_newest_own = np.eye(4)
 
     def move(self, T_new_old: FloatArray) -> None:
-        self.points = transform_points(T_new_old, self.points)
+        self.points = transform(T_new_old, self.points)
         self.T_newest_own = T_new_old @ self.T_newest_own
 
     def normals_newest(self, radius_m: float) -> FloatArray:
         if self.normals is None:
-            own = transform_points(invert(self.T_newest_own), self.points)
+            own = transform(invert(self.T_newest_own), self.points)
             estimated, valid = estimate_normals(own, radius_m)
             self.normals = np.where(valid[:, None], estimated, 0.0)
         return self.normals @ self.T_newest_own[:3, :3].T

@@ -93,6 +93,7 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 _TUKEY_95 = 4.685  # Tukey biweight constant for 95 % efficiency, in residual sigmas
+_SWING_STEPS = 2  # the iteration swings: this many steps in a row undid most of the one before
 
 
 def register(
@@ -114,7 +115,7 @@ def register(
     labels_target: NDArray | None = None,
     plane_bias_rel: float = 0.0,
     cylinder_covariances: NDArray | None = None,
-    tolerance: float = 1e-7,
+    tolerance_chi2: float = 0.0,
 ) -> Registration:
     """Align ``points_source`` to ``points_target`` by robust point-to-plane ICP.
 
@@ -130,9 +131,10 @@ def register(
         whose normal is ill-posed are left out (:func:`estimate_normals`).
     max_correspondence_m, robust_kernel_m, max_iterations
         Nearest-neighbour gate, Tukey kernel width, iteration cap.
-    tolerance : float
-        The iteration stops once no component of the pose step exceeds this
-        (metres and radians; the radius offsets' steps are not counted).
+    tolerance_chi2 : float
+        The iteration also stops once a step lowers the cost by less than
+        this, in units of the residual variance (χ²; 0: only when no pose
+        component of the step exceeds 1e-7).
     patch_m : float, optional
         Edge of the target-space cubes whose residuals are taken as one
         correlated cluster in the information (default ``2 · normal_radius``).
@@ -220,7 +222,7 @@ def register(
         max_correspondence_m,
         robust_kernel_m,
         max_iterations,
-        tolerance,
+        tolerance_chi2,
     )
     matches = _correspondences(src, lab_src, target, T, max_correspondence_m)
     return _information(
@@ -253,7 +255,7 @@ def _gauss_newton(
     max_correspondence_m: float,
     robust_kernel_m: float,
     max_iterations: int,
-    tolerance: float,
+    tolerance_chi2: float,
 ) -> tuple[FloatArray, FloatArray]:
     """Iteratively reweighted Gauss–Newton on the point-to-plane cost, nearest neighbours re-sought.
 
@@ -270,22 +272,34 @@ def _gauss_newton(
     gradient carry the pose decimetres along the pipe.  With the prior the
     pose stays near the prediction there, while directions the scan observes
     (information orders of magnitude above the prior's) are left as they are.
-    The iteration stops when no pose component of ``Δ`` exceeds ``tolerance``:
-    the reweighted iteration converges linearly (each step about half the
-    last on a pipe), so what is left is about one more step.
+    The iteration stops when no pose component of ``Δ`` exceeds 1e-7, when
+    the step's predicted cost decrease ``−(g + P ξ)ᵀ Δ / σ̂²`` (``σ̂²`` the
+    weighted residual variance) is below ``tolerance_chi2`` (the reweighted
+    iteration converges linearly, each step about half the last on a pipe,
+    so what is left is about as much again), or when ``_SWING_STEPS`` steps
+    in a row undid most of the step before (``|Δ_k + Δ_{k−1}| < ½ |Δ_k|``):
+    the correspondences or weights flip between two sets and the pose swings
+    between two solutions that close apart.
     Returns the pose and the radius offsets.
     """
     T = T_init.copy()
     dR = np.zeros(len(prior) - 6)
     R0t, t0 = T_init[:3, :3].T, T_init[:3, 3]
+    previous, swings = np.zeros(6), 0
     for _ in range(max_iterations):
         m = _correspondences(src, labels, target, T, max_correspondence_m)
-        _, w, _, H, g = _normal_equations(m, T, dR, robust_kernel_m)
+        r, w, _, H, g = _normal_equations(m, T, dR, robust_kernel_m)
         _check_weight(w, len(m.p))
         xi = np.concatenate([so3_log(R0t @ T[:3, :3]), R0t @ (T[:3, 3] - t0), dR])
-        delta = -np.linalg.solve(H + np.diag(prior), g + prior * xi)
+        gradient = g + prior * xi
+        delta = -np.linalg.solve(H + np.diag(prior), gradient)
         T, dR = _retract(T, delta[:6]), dR + delta[6:]
-        if np.abs(delta[:6]).max() < tolerance:
+        step = float(np.abs(delta[:6]).max())
+        sigma2 = max(float(np.sum(w * r**2) / (w.sum() - 6.0)), 1e-300)
+        decrease = -float(gradient @ delta) / sigma2
+        swings = swings + 1 if np.abs(delta[:6] + previous).max() < 0.5 * step else 0
+        previous = delta[:6]
+        if step < 1e-7 or decrease < tolerance_chi2 or swings >= _SWING_STEPS:
             break
     return T, dR
 

@@ -56,11 +56,12 @@ def test_registration_nees_is_consistent_in_a_straight_pipe():
 
 @pytest.mark.xfail(
     strict=True,
-    reason="at joints (5 mm noise) NEES mean 14-21, median 8-13: a few pairs are overconfident "
-    "about the axial slide; which noisy joint-face points are labelled off the wall depends on the viewpoint",
+    reason="at joints (5 mm noise) NEES mean 6.6 / 19.0 / 6.6 over seeds 1-3 / 4-6 / 7-9 (was "
+    "13.6 / 24.6 / 10.5): a few pairs are overconfident about the axial slide; which noisy "
+    "joint-face points are labelled off the wall depends on the viewpoint",
 )
 def test_registration_nees_is_consistent_at_joints():
     world = straight_pipe(radius=RADIUS, joints=(1.0, 1.5, 2.0), gap_depth=0.03, gap_width=0.05)
-    nees = _nees(world, seeds=(1, 2, 3), range_sigma=0.005)
-    assert len(nees) >= 9
+    nees = _nees(world, seeds=(1, 2, 3, 4, 5, 6), range_sigma=0.005)
+    assert len(nees) >= 18
     assert 3.0 <= nees.mean() <= 12.0, nees.round(1)

@@ -9,8 +9,8 @@ import pytest
 from pipeslam.config import PipeslamConfig, load_config
 from pipeslam.errors import InputError
 from pipeslam.frontend.lidar_preprocess import (
+    isolated_outlier_mask,
     preprocess_scan,
-    single_return_outlier_mask,
     statistical_outlier_mask,
     tag_mask,
     voxel_downsample,
@@ -108,20 +108,23 @@ def test_voxel_reduce_matches_the_centroids_and_draws_each_member_alike():
     assert np.all(np.abs(share - expected) < 5.0 * np.sqrt(expected * (1 - expected) / 1000))
 
 
-def test_single_return_outliers_go_and_surfaces_seen_twice_stay():
+def test_isolated_outliers_go_and_surfaces_stay():
     rng = np.random.default_rng(5)
     plane = np.column_stack([rng.uniform(0, 1, (3000, 2)), rng.normal(0, 0.002, 3000)])
     outliers = rng.uniform([0, 0, 0.2], [1, 1, 0.6], (60, 3))
     pts = np.vstack([plane, outliers])
     counts = np.concatenate([rng.integers(1, 4, 3000), np.ones(60, dtype=np.int64)])
-    keep = single_return_outlier_mask(pts, counts, 16, 3.0, sample=1000, seed=2)
+    keep = isolated_outlier_mask(pts, counts, 16, 3.0, cell_m=0.02, sample=1000, seed=2)
     assert not keep[3000:].any()
     assert keep[:3000].mean() > 0.99
     assert keep[:3000][counts[:3000] > 1].all()  # a voxel of two returns is never judged
-    # on the single returns it agrees with the full statistic
-    full = statistical_outlier_mask(pts, 16, 3.0)
-    single = counts == 1
-    assert np.mean(keep[single] == full[single]) > 0.99
+    # a pair of returns 1 cm apart in mid-air shares a cell: surface, not judged
+    pair = np.array([[0.5, 0.5, 0.405], [0.5, 0.5, 0.415]])
+    with_pair = isolated_outlier_mask(
+        np.vstack([pts, pair]), np.append(counts, [1, 1]), 16, 3.0, cell_m=0.02, seed=2
+    )
+    assert with_pair[-2:].all()
+    np.testing.assert_array_equal(with_pair[:-2], keep)
 
 
 def test_voxel_reduce_names_bad_input():

@@ -92,8 +92,8 @@ class _Keyframe:
     index: int
     t_ns: int
     distance_m: float
-    points_base: NDArray[np.float32]  # what goes into the map
-    sigma_m: NDArray[np.float32] | None
+    points_base: NDArray[np.float32] | NDArray[np.float64]  # float32 once stored
+    sigma_m: NDArray[np.float32] | NDArray[np.float64] | None
     info_eigenvalues: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:

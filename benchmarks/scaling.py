@@ -7,7 +7,8 @@ For each length L the scenario is simulated with ``pipeslam simulate SCENARIO
 --set length_m=L`` (a child process; reused when ``--work`` already holds
 it) and then run once per mode, each run in its own child process doing
 what ``pipeslam run --mode MODE`` does (:func:`pipeslam.pipeline.run_mission`).
-From each run: the keyframes' update times (``RunProducts.keyframe_update_s``:
+Each stage (estimate, windowed analysis, output files) is timed and the
+peak memory recorded after it.  From each run: the keyframes' update times (``RunProducts.keyframe_update_s``:
 front end plus graph update per keyframe; in batch mode the final
 whole-mission solve is not in them but in the estimate's runtime), their
 median and 99th percentile, the estimate's runtime, the whole run's wall
@@ -101,13 +102,30 @@ def worker(mission: Path, mode: str, out_dir: Path, result: Path) -> None:
     import resource
 
     import pipeslam
-    from pipeslam.pipeline import resolve_config, run_mission
+    from pipeslam.analysis.windows import analyze_mission
+    from pipeslam.config import config_to_yaml
+    from pipeslam.io.atomic import write_text
+    from pipeslam.pipeline import estimate, resolve_config
+    from pipeslam.report import write_run_outputs
+
+    def peak_mib() -> float:
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
     start = time.perf_counter()
-    try:
-        products = run_mission(mission, resolve_config(mission), out_dir, mode=mode)  # type: ignore[arg-type]
+    stages: dict[str, float] = {}
+    try:  # what run_mission does, stage by stage
+        config = resolve_config(mission)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        write_text(out_dir / "config.yaml", config_to_yaml(config))
+        products = estimate(mission, config, mode=mode)  # type: ignore[arg-type]
+        stages["estimate_peak_rss_mib"], t = peak_mib(), time.perf_counter()
+        analysis = analyze_mission(products, config)
+        stages["analysis_s"], stages["analysis_peak_rss_mib"] = time.perf_counter() - t, peak_mib()
+        t = time.perf_counter()
+        write_run_outputs(out_dir, products, analysis, config)
+        stages["outputs_s"] = time.perf_counter() - t
     except PipeslamError as err:
-        write_json(result, {"error": str(err)})
+        write_json(result, {"error": str(err), **stages})
         raise SystemExit(2) from err
     updates = np.asarray(
         products.keyframe_update_s if products.keyframe_update_s is not None else [], dtype=float
@@ -124,7 +142,9 @@ def worker(mission: Path, mode: str, out_dir: Path, result: Path) -> None:
             "update_sum_s": float(updates.sum()),
             "estimate_s": float(products.runtime_s),
             "run_s": time.perf_counter() - start,
-            "self_peak_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+            "self_peak_rss_mib": peak_mib(),
+            "points": len(products.points_map),
+            **stages,
             "pipeslam_source": str(Path(pipeslam.__file__).parent),  # which code ran (PYTHONPATH)
         },
     )
@@ -188,9 +208,14 @@ def plot(rows: list[dict[str, Any]], path: Path, scenario: str) -> None:
 def markdown(rows: list[dict[str, Any]]) -> str:
     """The table of docs/benchmarks.md's Scaling section."""
     lines = [
-        "| length | mode | keyframes | update median | update p99 | estimate | whole run | peak RSS | load avg |",
-        "|---:|---|---:|---:|---:|---:|---:|---:|---|",
+        "| length | mode | keyframes | map points | update median | update p99 | estimate | analysis "
+        "| whole run | peak RSS after estimate | peak RSS | load avg |",
+        "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|",
     ]
+
+    def opt(key: str, fmt: str) -> str:
+        return fmt.format(r[key]) if r.get(key) is not None else "–"
+
     for r in rows:
         load = f"{r['loadavg_before']:.1f} → {r['loadavg_after']:.1f}"
         if "error" in r:
@@ -199,14 +224,16 @@ def markdown(rows: list[dict[str, Any]]) -> str:
             )  # GTSAM's advice follows a blank line
             error = " ".join(first_paragraph.split()).replace("|", "/")
             lines.append(
-                f"| {r['length_m']:g} m | {r['mode']} | failed: {error} | | | | "
-                f"{r['wall_s']:.0f} s | {r['peak_rss_mib']:.0f} MiB | {load} |"
+                f"| {r['length_m']:g} m | {r['mode']} | failed: {error} | | | | | | "
+                f"{r['wall_s']:.0f} s | {opt('estimate_peak_rss_mib', '{:.0f} MiB')} | "
+                f"{r['peak_rss_mib']:.0f} MiB | {load} |"
             )
             continue
         lines.append(
-            f"| {r['length_m']:g} m | {r['mode']} | {r['keyframes']} | {r['update_median_ms']:.1f} ms | "
-            f"{r['update_p99_ms']:.1f} ms | {r['estimate_s']:.0f} s | {r['wall_s']:.0f} s | "
-            f"{r['peak_rss_mib']:.0f} MiB | {load} |"
+            f"| {r['length_m']:g} m | {r['mode']} | {r['keyframes']} | {opt('points', '{:,}')} | "
+            f"{r['update_median_ms']:.1f} ms | {r['update_p99_ms']:.1f} ms | {r['estimate_s']:.0f} s | "
+            f"{opt('analysis_s', '{:.0f} s')} | {r['wall_s']:.0f} s | "
+            f"{opt('estimate_peak_rss_mib', '{:.0f} MiB')} | {r['peak_rss_mib']:.0f} MiB | {load} |"
         )
     return "\n".join(lines)
 

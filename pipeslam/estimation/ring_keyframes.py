@@ -18,7 +18,8 @@ floors, not by the number of points (a fit's own σ shrinks as 1/√n, already
 ~10 µm at a thousand ring points against a 0.2 mm floor).  ``fit`` marks an
 even subsample of at most ``frontend.ring.keyframe_fit_max_points`` wall
 points (every k-th in frame and ring order, so every frame and angle stays
-represented).
+represented).  It is for a fit warm-started from the last one: a cold start
+(RANSAC on point normals) needs the dense rings, i.e. all of ``wall``.
 """
 
 from __future__ import annotations

@@ -228,14 +228,15 @@ class PipeSlam:
             return
         # each point's σ along the wall normal of the last fitted axis (the base need not
         # ride on the axis); base x through the base origin until a fit exists
-        fit = self._last_fit
-        guess = None if fit is None else gtsam.Pose3(axis_frame(fit.point, fit.direction))
+        last = self._last_fit
+        guess = None if last is None else gtsam.Pose3(axis_frame(last.point, last.direction))
         kf = build_ring_keyframe(self._ring, bucket.frames, self._dr.poses_at, guess)
         if kf is None:
             return
+        # a warm-started fit needs only the subsample; a cold start (RANSAC on point normals) the dense rings
+        use = kf.fit if last is not None else kf.wall
         self._add_keyframe(
-            kf.t_ns, kf.points_base[kf.fit], kf.sigma_m[kf.fit], None, kf.points_base, kf.sigma_m,
-            n_frames=kf.n_frames,
+            kf.t_ns, kf.points_base[use], kf.sigma_m[use], None, kf.points_base, kf.sigma_m, n_frames=kf.n_frames,
         )
 
     # --- the graph -----------------------------------------------------------

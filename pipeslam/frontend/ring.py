@@ -15,6 +15,12 @@ Per frame (:meth:`RingFrontend.process`), a recipe:
 5. refit the cylinder on the remaining wall points, with the tilt prior
    taken from the mounting (the pipe axis ≈ the base x axis).
 
+The estimator takes the fast path, :meth:`RingFrontend.process_batch`: the
+same recipe for a keyframe's stack of frames at once, vectorised over frames
+× angles, without the per-frame fit covariance
+(:mod:`pipeslam.frontend.ring_batch`; ~0.3 ms of CPU per 360-angle frame on
+pirate against ~6 ms frame by frame).
+
 Everything stays in the **ring** frame; ``T_base_ring`` (the configured
 ``ring.extrinsic``) takes it to the base frame.
 """

@@ -69,15 +69,23 @@ estimator:
   joint_sigma_deflection_deg: 5.0
   joint_sigma_offset_m: 0.005
   map_voxel_m: 0.005
+  pipe_end: true
+  pipe_end_tail_points: 8
+  pipe_end_sectors: 12
+  pipe_end_min_sectors: 8
+  pipe_end_min_points: 20
+  pipe_end_sigma_floor_m: 0.0015
+  pipe_end_sigma_cross_m: 0.05
+  pipe_end_gate_m: 0.1
 analysis: {profile_step_m: 0.1, station_step_m: 0.05, centerline_slice_m: null, centerline_smooth_slices: 5,
   centerline_iterations: 4, wall_harmonics: 2, min_points_per_slice: 30, grid_step_m: 0.02,
   grid_clock_deg: 5.0, reference_iterations: 2, reference_slices: 7, detect_depth_m: 0.003,
-  noise_factor: 5.0, region_factor: 2.5, min_component_cells: 3, obstacle_fill_ratio: 0.7,
-  deposit_min_length_m: 0.3, deposit_clock_tolerance_deg: 60.0, joint_max_length_m: 0.04,
-  joint_bin_m: 0.01, joint_min_fraction: 0.25, joint_min_width_deg: 180.0, junction_min_width_deg: 20.0,
-  junction_min_length_m: 0.05, junction_min_depth_m: 0.02, bend_min_angle_deg: 5.0,
-  segment_max_length_m: 3.0, bend_min_curvature_per_m: 0.05, bend_window_m: null,
-  end_min_travel_m: 0.2}
+  noise_factor: 5.0, region_factor: 2.5, min_component_cells: 3, obstacle_min_slope: 1.0,
+  dent_max_width_deg: 120.0, deposit_min_length_m: 0.3, deposit_clock_tolerance_deg: 60.0,
+  joint_max_length_m: 0.04, joint_bin_m: 0.01, joint_min_fraction: 0.25, joint_min_width_deg: 210.0,
+  junction_min_width_deg: 20.0, junction_min_length_m: 0.05, junction_min_depth_m: 0.02,
+  bend_min_angle_deg: 5.0, segment_max_length_m: 3.0, bend_min_curvature_per_m: 0.05,
+  bend_window_m: null, end_min_travel_m: 0.2}
 report:
   colormap: cividis
   deviation_range_m: 0.02

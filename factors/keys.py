@@ -4,14 +4,15 @@
 ``gtsam.Pose3`` ``T_map_axis`` of pipe piece j (x along the pipe axis in the
 direction of travel, origin on the axis, roll about x a gauge); ``R(j)`` the
 radius of piece j in metres as a size-1 vector value (``np.array([r])``);
-``C(0)`` the wheel odometry's calibration ``[scale, yaw, pitch]`` (size-3 vector).
+``C(0)`` the wheel odometry's calibration ``[scale, yaw, pitch]`` (size-3 vector);
+``E(i)`` the axis point at the rim of pipe end i in the map, metres (size-3 vector).
 """
 
 from __future__ import annotations
 
 import gtsam
 
-__all__ = ["A", "C", "R", "X"]
+__all__ = ["A", "C", "E", "R", "X"]
 
 
 def X(k: int) -> int:
@@ -32,3 +33,8 @@ def R(j: int) -> int:
 def C(j: int = 0) -> int:
     """Key of the wheel odometry's calibration ``[s, ψ, θ]``: scale, travel yaw and pitch in base."""
     return int(gtsam.symbol("c", j))
+
+
+def E(i: int) -> int:
+    """Key of pipe end i: its axis point at the rim in the map, a 3-vector in metres (``gtsam.symbol('e', i)``)."""
+    return int(gtsam.symbol("e", i))

@@ -267,6 +267,14 @@ class EstimatorConfig(_Section):
     joint_sigma_deflection_deg: float = Field(5.0, gt=0.0, description="between consecutive pieces")
     joint_sigma_offset_m: float = Field(0.005, gt=0.0)
     map_voxel_m: float = Field(0.005, gt=0.0, description="voxel of the fused map")
+    pipe_end: bool = Field(True, description="LiDAR: where the wall ends (an open end's rim), a landmark along the axis")
+    pipe_end_tail_points: int = Field(8, ge=2, description="a clock sector's last wall points whose spacing sets its gap")
+    pipe_end_sectors: int = Field(12, ge=4, description="clock sectors about the axis whose rims are compared")
+    pipe_end_min_sectors: int = Field(8, ge=3, description="sectors that must see the rim")
+    pipe_end_min_points: int = Field(20, ge=3, description="wall points a sector needs")
+    pipe_end_sigma_floor_m: float = Field(1.5e-3, gt=0.0, description="smallest axial sigma of one keyframe's rim")
+    pipe_end_sigma_cross_m: float = Field(0.05, gt=0.0, description="loose sigma of the rim point across the axis")
+    pipe_end_gate_m: float = Field(0.1, gt=0.0, description="a rim this far from the last one's landmark is a new end")
 
 
 class AnalysisConfig(_Section):
@@ -289,7 +297,12 @@ class AnalysisConfig(_Section):
     noise_factor: float = Field(5.0, gt=0.0, description="detection threshold in units of the grid noise")
     region_factor: float = Field(2.5, gt=0.0, description="region-growing threshold in grid noise units")
     min_component_cells: int = Field(3, ge=1)
-    obstacle_fill_ratio: float = Field(0.7, gt=0.0, le=1.0, description="flat-topped share above which inward is an obstacle")
+    obstacle_min_slope: float = Field(
+        1.0, gt=0.0, description="steepest wall slope (m/m; 1 = 45 deg) from which inward is an obstacle, not a dent"
+    )
+    dent_max_width_deg: float = Field(
+        120.0, gt=0.0, le=360.0, description="a smooth inward bulge wider than this is ovality, not a dent"
+    )
     deposit_min_length_m: float = Field(0.3, gt=0.0, description="shorter inward material at the invert is an obstacle")
     deposit_clock_tolerance_deg: float = Field(60.0, ge=0.0, le=180.0)
     joint_max_length_m: float = Field(0.04, gt=0.0, description="widest band along the axis that is a joint gap")
@@ -297,7 +310,9 @@ class AnalysisConfig(_Section):
     joint_min_fraction: float = Field(
         0.25, gt=0.0, le=1.0, description="share of a ring's points stepping outward at a joint"
     )
-    joint_min_width_deg: float = Field(180.0, gt=0.0, le=360.0)
+    joint_min_width_deg: float = Field(
+        210.0, gt=0.0, le=360.0, description="a joint gap runs all round: clock it must show on at least"
+    )
     junction_min_width_deg: float = Field(20.0, gt=0.0)
     junction_min_length_m: float = Field(0.05, gt=0.0)
     junction_min_depth_m: float = Field(0.02, gt=0.0)

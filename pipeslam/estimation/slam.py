@@ -46,13 +46,15 @@ from pipeslam.errors import EstimationError, PipeslamError
 from pipeslam.estimation.deadreckoning import DeadReckoning
 from pipeslam.estimation.lidar_icp import IcpCheck
 from pipeslam.estimation.pieces import Piece, PieceTracker
+from pipeslam.estimation.pipe_end import RimMeasurement, rim_measurement
 from pipeslam.estimation.ring_keyframes import build_ring_keyframe
 from pipeslam.estimation.smoother import make_smoother
 from pipeslam.factors.axis_line import axis_line_measurement, make_axis_line_factor
 from pipeslam.factors.continuity import make_bend_factor, make_joint_factor
 from pipeslam.factors.cylinder import make_axis_gauge_factor
 from pipeslam.factors.imu import make_attitude_factor, make_gyro_factor
-from pipeslam.factors.keys import A, C, R, X
+from pipeslam.factors.keys import A, C, E, R, X
+from pipeslam.factors.pipe_end import make_pipe_end_factor
 from pipeslam.factors.wheel_calibration import (
     make_calibrated_encoder_factor,
     make_calibration_prior,
@@ -160,6 +162,8 @@ class PipeSlam:
 
             self._lidar = LidarFrontend(config)
             self._icp = IcpCheck(est.icp_information_scale, est.icp_check_keyframes, est.icp_cylinder_blind_only)
+            self._end: tuple[int, int] | None = None  # (end index, last keyframe that saw it)
+            self._n_ends = 0
         elif sensor == "ring":
             from pipeslam.frontend.ring import RingFrontend
 
@@ -209,7 +213,15 @@ class PipeSlam:
         map_points = voxel_downsample(kf.points_base, self._est.map_voxel_m)
         lo, hi = self._est.axis_window_m
         window = (wall[:, 0] >= lo) & (wall[:, 0] <= hi)
-        self._add_keyframe(kf.t_ns, wall, sigma, window, map_points, None, registration=kf.registration)
+        rim = None
+        if self._est.pipe_end and kf.fit is not None and kf.fit.shape == "end":
+            est = self._est
+            rim = rim_measurement(
+                wall, kf.fit.point_base, kf.fit.direction_base, tail_points=est.pipe_end_tail_points,
+                n_sectors=est.pipe_end_sectors, min_sectors=est.pipe_end_min_sectors,
+                min_points=est.pipe_end_min_points, sigma_floor_m=est.pipe_end_sigma_floor_m,
+            )
+        self._add_keyframe(kf.t_ns, wall, sigma, window, map_points, None, registration=kf.registration, rim=rim)
 
     # --- ring ----------------------------------------------------------------
     def _ring_frame(self, frame: RingFrame) -> None:
@@ -250,6 +262,7 @@ class PipeSlam:
         map_sigma: NDArray[np.float64] | None,
         n_frames: int = 1,
         registration: Registration | None = None,
+        rim: RimMeasurement | None = None,
     ) -> None:
         est = self._est
         k = len(self._keyframes)
@@ -300,6 +313,8 @@ class PipeSlam:
         fit_points = wall_base if fit_window is None else wall_base[fit_window]
         fit_sigma = wall_sigma if fit_window is None else wall_sigma[fit_window]
         self._add_axis(factors, values, stamps, current, k, T_init, fit_points, fit_sigma, distance, n_frames)
+        if rim is not None:
+            self._add_end(factors, values, stamps, current, k, T_init, rim, distance)
         self._smoother.add(factors, values, stamps)
         self._T_pred.append(T_pred)
         sigma = map_sigma if map_sigma is not None else None
@@ -343,6 +358,32 @@ class PipeSlam:
             log.debug("keyframe %d: ICP disagrees with the encoder by %.1f sigma", k, icp.z)
             return T_init
         return current.atPose3(X(k - 1)).matrix() @ registration.T_target_source
+
+    def _add_end(self, factors, values, stamps, current, k, T_init, rim: RimMeasurement, distance) -> None:
+        """The rim seen from X(k) as a pipe-end factor (:mod:`pipeslam.factors.pipe_end`).
+
+        Consecutive keyframes share one end landmark ``E(i)`` while their rims
+        (at the poses' current estimates) stay within ``estimator.pipe_end_gate_m``
+        of it along the axis; a gap in the sightings or a rim elsewhere starts a new one.
+        """
+        est = self._est
+        q_map = T_init[:3, :3] @ rim.q_base + T_init[:3, 3]
+        d_map = T_init[:3, :3] @ rim.direction_base
+        end = self._end
+        if end is not None and end[1] == k - 1 and current.exists(E(end[0])):
+            gap = float(d_map @ (q_map - np.asarray(current.atVector(E(end[0])))))
+            if abs(gap) > est.pipe_end_gate_m:
+                end = None
+        else:
+            end = None
+        if end is None:
+            end = (self._n_ends, k)
+            self._n_ends += 1
+            values.insert(E(end[0]), q_map)
+        self._end = (end[0], k)
+        factors.add(make_pipe_end_factor(X(k), E(end[0]), rim.q_base, rim.direction_base, rim.sigma_axial_m,
+                                         est.pipe_end_sigma_cross_m))
+        stamps[E(end[0])] = distance
 
     def _add_axis(self, factors, values, stamps, current, k, T_init, points, sigma, distance, n_frames) -> None:
         est_cfg = self._est

@@ -119,7 +119,18 @@ def process_frames(
         empty = np.zeros(valid.shape, dtype=bool)
         counts.update(fits=0, fits_failed=0, points_valid=0, points_reflection=0, points_inward=0)
         nan = np.full(valid.shape, np.nan)
-        batch = RingBatch(t_ns, points, grad, valid, empty, empty, empty, nan, np.zeros((0, 5)), np.zeros(valid.shape, np.intp))
+        batch = RingBatch(
+            t_ns,
+            points,
+            grad,
+            valid,
+            empty,
+            empty,
+            empty,
+            nan,
+            np.zeros((0, 5)),
+            np.zeros(valid.shape, np.intp),
+        )
         return batch, history, counts
     order = ring_order(theta, valid)
     points = np.take_along_axis(points, order[..., None], axis=1)
@@ -142,18 +153,32 @@ def process_frames(
     t = np.maximum(s.deviation_min_m, s.deviation_sigma * 1.4826 * mad)
     history_median = None
     if s.history_frames > 0 and len(history):
-        history_median = _history_median(history[-s.history_frames:], rough, safe, valid & (e > t[:, None]))
+        history_median = _history_median(
+            history[-s.history_frames :], rough, safe, valid & (e > t[:, None])
+        )
     reflection, inward = reject_reflections_batch(np.nan_to_num(e), t, n_valid, history_median)
     wall = valid & ~(reflection | inward)
     final = fit_walls(rough, safe, wall.astype(float), tilt_prior_rad, sig_tau, _FINAL_ITERATIONS)
     residual = np.where(valid, wall_residuals_batch(final, safe), np.nan)
     counts.update(
-        fits=len(t_ns), fits_failed=0,
-        points_reflection=int(reflection.sum()), points_inward=int(inward.sum()),
+        fits=len(t_ns),
+        fits_failed=0,
+        points_reflection=int(reflection.sum()),
+        points_inward=int(inward.sum()),
     )
-    new_history = np.concatenate([history, final])[-max(s.history_frames, 1):]
-    batch = RingBatch(t_ns, np.where(valid[..., None], points, np.nan), grad, valid, wall,
-                      reflection, inward, residual, final, order)
+    new_history = np.concatenate([history, final])[-max(s.history_frames, 1) :]
+    batch = RingBatch(
+        t_ns,
+        np.where(valid[..., None], points, np.nan),
+        grad,
+        valid,
+        wall,
+        reflection,
+        inward,
+        residual,
+        final,
+        order,
+    )
     return batch, new_history, counts
 
 
@@ -166,7 +191,9 @@ def _masked_median(values: FloatArray, mask: BoolArray) -> FloatArray:
     return np.where(n > 0, 0.5 * (ordered[rows, lo] + ordered[rows, hi]), np.nan)
 
 
-def _history_median(history: FloatArray, walls: FloatArray, points: FloatArray, candidate: BoolArray) -> FloatArray:
+def _history_median(
+    history: FloatArray, walls: FloatArray, points: FloatArray, candidate: BoolArray
+) -> FloatArray:
     """Median residual (F, N) of the ``candidate`` points against each frame's K previous walls.
 
     Frame f's previous walls are the K before it in ``history`` (K, 5)

@@ -27,7 +27,9 @@ BoolArray = NDArray[np.bool_]
 _S2_FLOOR = 1e-18  # (1 nm)²: a noiseless ring keeps finite normal equations
 
 
-def _geometry(p: FloatArray, points: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+def _geometry(
+    p: FloatArray, points: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
     """ρ, n_y, n_z, s = q·d̂ (each (..., N)) and k (..., 2) of the axes ``p`` (..., 5).
 
     Component arithmetic on (..., N) arrays: no (..., N, 3) temporaries.
@@ -98,7 +100,9 @@ def fit_walls(
         s2 = np.maximum((we * e).sum(axis=1) / dof, _S2_FLOOR)
         Jw = J * (weights / s2[:, None])[..., None]
         H = np.matmul(Jw.transpose(0, 2, 1), J) + np.diag(info)
-        g = np.matmul(J.transpose(0, 2, 1), (we / s2[:, None])[..., None])[..., 0] + info * (p - mean)
+        g = np.matmul(J.transpose(0, 2, 1), (we / s2[:, None])[..., None])[..., 0] + info * (
+            p - mean
+        )
         p = p - np.linalg.solve(H + 1e-12 * np.eye(5), g[..., None])[..., 0]
     return p
 
@@ -137,7 +141,9 @@ def batch_circles(
     cz = -(sq * dy).sum(axis=2) / det
     r = np.hypot(ty[..., 0] - cy, tz[..., 0] - cz)
     sy, sz, sv = y[:, ::score_stride], z[:, ::score_stride], valid[:, ::score_stride]
-    dev = np.abs(np.hypot(sy[:, None, :] - cy[..., None], sz[:, None, :] - cz[..., None]) - r[..., None])
+    dev = np.abs(
+        np.hypot(sy[:, None, :] - cy[..., None], sz[:, None, :] - cz[..., None]) - r[..., None]
+    )
     score = np.where(ok, ((dev < band_m[:, None, None]) & sv[:, None, :]).sum(axis=-1), -1)
     best = np.argmax(score, axis=1)
     cy_b, cz_b, r_b = cy[np.arange(F), best], cz[np.arange(F), best], r[np.arange(F), best]

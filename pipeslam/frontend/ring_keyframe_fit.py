@@ -124,7 +124,9 @@ def fit_ring_keyframe(
         for _ in range(iterations):
             e, J = _residuals_jacobian(pi, T, radius)
             Jw = J * wi[:, None]
-            delta = np.asarray(np.linalg.solve(Jw.T @ J + 1e-12 * np.eye(5), -(Jw.T @ e)), dtype=np.float64)
+            delta = np.asarray(
+                np.linalg.solve(Jw.T @ J + 1e-12 * np.eye(5), -(Jw.T @ e)), dtype=np.float64
+            )
             T, radius = _step(T, radius, delta)
             total += 1
         if not (np.isfinite(radius) and radius > 0):

@@ -105,7 +105,9 @@ def centre_correct(
     r = np.asarray(radii_px, dtype=float)
     a = np.asarray(angles_rad, dtype=float)
     if r.shape != a.shape:
-        raise InputError(f"ring frames: radii_px {r.shape} and angles_rad {a.shape} must have equal shapes")
+        raise InputError(
+            f"ring frames: radii_px {r.shape} and angles_rad {a.shape} must have equal shapes"
+        )
     u = r * np.cos(a) - center_px[0]
     v = r * np.sin(a) - center_px[1]
     theta = np.where(np.isfinite(r), np.arctan2(v, u), a)

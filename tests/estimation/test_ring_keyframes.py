@@ -32,7 +32,10 @@ def _frames(rng: np.random.Generator, n: int) -> list[RingFrame]:
     radius = np.full(N_ANGLES, PIPE_RADIUS_M)
     radius[REFLECTION] *= 1.4
     r_c, _ = cast_ring(THETA, radius, OFFSET)
-    return [RingFrame(int(k * 66_666_667), r_c + rng.normal(0.0, 0.3, N_ANGLES), THETA.copy()) for k in range(n)]
+    return [
+        RingFrame(int(k * 66_666_667), r_c + rng.normal(0.0, 0.3, N_ANGLES), THETA.copy())
+        for k in range(n)
+    ]
 
 
 def test_points_land_on_the_pipe_in_the_middle_frames_base() -> None:
@@ -62,10 +65,14 @@ def test_sigmas_are_the_wall_normal_part_of_the_radius_noise() -> None:
 
     r_c, _ = cast_ring(THETA, PIPE_RADIUS_M, OFFSET)
     h = 1e-3
-    dP = (triangulate_with_gradient(r_c + h, THETA, frontend.calib)[0]
-          - triangulate_with_gradient(r_c - h, THETA, frontend.calib)[0]) / (2 * h)
+    dP = (
+        triangulate_with_gradient(r_c + h, THETA, frontend.calib)[0]
+        - triangulate_with_gradient(r_c - h, THETA, frontend.calib)[0]
+    ) / (2 * h)
     P = triangulate_with_gradient(r_c, THETA, frontend.calib)[0]
-    n = np.column_stack([np.zeros(N_ANGLES), P[:, 1], P[:, 2]])  # default guess: base x through the origin
+    n = np.column_stack(
+        [np.zeros(N_ANGLES), P[:, 1], P[:, 2]]
+    )  # default guess: base x through the origin
     n /= np.linalg.norm(n, axis=1, keepdims=True)
     expected = 0.3 * np.abs(np.sum(n * dP, axis=1))
     keep = np.ones(N_ANGLES, dtype=bool)

@@ -23,7 +23,9 @@ REFLECTION = slice(40, 75)
 OBSTACLE = slice(200, 225)
 
 
-def _frame(t_ns, rng, *, offset=(0.003, -0.002), tilt=(0.01, 0.02), reflection=False, obstacle=False):
+def _frame(
+    t_ns, rng, *, offset=(0.003, -0.002), tilt=(0.01, 0.02), reflection=False, obstacle=False
+):
     radius = np.full(N_ANGLES, PIPE_RADIUS_M)
     if reflection:
         radius[REFLECTION] *= 1.4
@@ -39,12 +41,16 @@ def test_stacked_triangulation_equals_frame_by_frame_and_its_gradient_is_the_der
     frames = [_frame(k, rng) for k in range(4)]
     radii = np.stack([f.radii_px for f in frames])
     radii[2, :5] = np.nan
-    points, g, valid, _ = triangulate_with_gradient(radii, np.broadcast_to(THETA, radii.shape), frontend.calib)
+    points, g, valid, _ = triangulate_with_gradient(
+        radii, np.broadcast_to(THETA, radii.shape), frontend.calib
+    )
     for k in range(4):
         p1, cov1, v1 = triangulate_with_covariance(radii[k], THETA, frontend.calib, SIGMA_RC_PX)
         np.testing.assert_array_equal(valid[k], v1)
         np.testing.assert_allclose(points[k][v1], p1[v1], rtol=1e-12)
-        np.testing.assert_allclose(SIGMA_RC_PX**2 * np.einsum("ni,nj->nij", g[k], g[k])[v1], cov1[v1], rtol=1e-10)
+        np.testing.assert_allclose(
+            SIGMA_RC_PX**2 * np.einsum("ni,nj->nij", g[k], g[k])[v1], cov1[v1], rtol=1e-10
+        )
     # g = ∂P/∂r_c: a central difference along the corrected radius (no centre offset here)
     plain = RingFrontend(ring_config())
     h = 1e-4
@@ -62,7 +68,14 @@ def test_batch_walls_fit_the_pipe_and_flag_the_reflection_and_the_obstacle() -> 
     offsets = rng.uniform(-0.005, 0.005, (6, 2))
     tilts = rng.uniform(-0.04, 0.04, (6, 2))
     frames = [
-        _frame(10 + k, rng, offset=tuple(offsets[k]), tilt=tuple(tilts[k]), reflection=True, obstacle=True)
+        _frame(
+            10 + k,
+            rng,
+            offset=tuple(offsets[k]),
+            tilt=tuple(tilts[k]),
+            reflection=True,
+            obstacle=True,
+        )
         for k in range(6)
     ]
     batch = frontend.process_batch(frames)
@@ -101,7 +114,11 @@ def test_frames_without_laser_or_with_few_points_are_skipped_in_a_batch() -> Non
     frontend = RingFrontend(ring_config())
     sparse = _frame(1, rng).radii_px.copy()
     sparse[np.arange(N_ANGLES) % 36 != 0] = np.nan  # 10 points, fewer than the default 20
-    frames = [RingFrame(0, np.full(N_ANGLES, np.nan), THETA.copy()), RingFrame(1, sparse, THETA.copy()), _frame(2, rng)]
+    frames = [
+        RingFrame(0, np.full(N_ANGLES, np.nan), THETA.copy()),
+        RingFrame(1, sparse, THETA.copy()),
+        _frame(2, rng),
+    ]
     batch = frontend.process_batch(frames)
     np.testing.assert_array_equal(batch.t_ns, [2])
     assert frontend.counts["skipped_no_laser"] == 1 and frontend.counts["skipped_few_points"] == 1
@@ -136,7 +153,9 @@ def test_batch_circles_and_walls_recover_noisy_rings_among_outliers() -> None:
     tilts = rng.uniform(-0.03, 0.03, (F, 2))
     points = np.stack([cast_ring(THETA, PIPE_RADIUS_M, offsets[k], tilts[k])[1] for k in range(F)])
     points += rng.normal(0.0, 20e-6, points.shape)
-    points[:, 100:130, 1:] *= 1.3  # a third of the wall is beyond the wall... in a tenth of the ring
+    points[:, 100:130, 1:] *= (
+        1.3  # a third of the wall is beyond the wall... in a tenth of the ring
+    )
     valid = np.ones((F, N_ANGLES), dtype=bool)
     valid[:, 300:] = False  # and a stretch without laser
     safe = np.where(valid[..., None], points, 0.0)
@@ -148,8 +167,12 @@ def test_batch_circles_and_walls_recover_noisy_rings_among_outliers() -> None:
     for k in range(F):  # the same minimum as the per-frame Levenberg–Marquardt fit
         one = fit_ring(points[k][inliers[k]])
         np.testing.assert_allclose(p[k, 4], 0.5 * one.diameter_m, atol=1e-9)
-        np.testing.assert_allclose(p[k, 2:4], one.tilt_rad, atol=2e-5)  # fit_ring mixes in its mirror mode
-        assert abs(p[k, 4] - PIPE_RADIUS_M) < 4.0 * 0.5 * one.sigma[4]  # and within its noise of the truth
+        np.testing.assert_allclose(
+            p[k, 2:4], one.tilt_rad, atol=2e-5
+        )  # fit_ring mixes in its mirror mode
+        assert (
+            abs(p[k, 4] - PIPE_RADIUS_M) < 4.0 * 0.5 * one.sigma[4]
+        )  # and within its noise of the truth
     np.testing.assert_allclose(-p[:, :2], offsets, atol=1e-4)
     e = wall_residuals_batch(p, safe)
     assert np.abs(e[inliers]).max() < 1e-4

@@ -12,7 +12,9 @@ from pipeslam.frontend.ring_keyframe_fit import fit_ring_keyframe
 RADIUS_M = 0.059
 
 
-def _wall(rng: np.random.Generator, n: int, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _wall(
+    rng: np.random.Generator, n: int, sigma: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Points on a tilted, offset cylinder (axis point, direction) with per-point radial noise."""
     d = np.array([1.0, 0.02, -0.03])
     d /= np.linalg.norm(d)

@@ -33,8 +33,10 @@ import open3d as o3d
 
 import pipeslam.frontend.lidar as lidar_stage
 from pipeslam.config import load_config
+from pipeslam.frontend.keyframes import KeyframeAggregator
 from pipeslam.frontend.lidar import LidarFrontend
 from pipeslam.frontend.lidar_preprocess import statistical_outlier_mask
+from pipeslam.frontend.local_map import LocalMap
 from pipeslam.geometry import invert, so3_log
 from pipeslam.sim import load_scenario, simulate_mission
 from pipeslam.types import Role
@@ -84,15 +86,23 @@ def main() -> None:
     stages = (
         "preprocess_scan",
         "deskew_to_odom",
-        "voxel_downsample_indexed",
-        "statistical_outlier_mask",
+        "voxel_reduce",
+        "isolated_outlier_mask",
         "fit_local_pipe",
-        "estimate_normals",
         "register",
     )
     for name in stages:
         if hasattr(lidar_stage, name):  # older versions lack some stages
             setattr(lidar_stage, name, _timed(spent, name, getattr(lidar_stage, name)))
+    methods = (  # the rest of the keyframe work
+        (KeyframeAggregator, "close", "aggregate (close)"),
+        (LidarFrontend, "_map_normals", "map normals"),
+        (LidarFrontend, "_thin", "thin the wall"),
+        (LocalMap, "add_keyframe", "local map update"),
+    )
+    for owner, name, label in methods:
+        if hasattr(owner, name):
+            setattr(owner, name, _timed(spent, label, getattr(owner, name)))
 
     def truth_overcounted(t_ns: np.ndarray) -> np.ndarray:  # dead reckoning over-counting travel
         T = sim.truth_pose(t_ns)

@@ -132,15 +132,22 @@ def cylinder_residuals(
     return np.linalg.norm(np.cross(p - np.asarray(point, dtype=float), d), axis=1) - float(radius)
 
 
+def _cross3(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``a × b`` of two 3-vectors (``np.cross`` spends most of its time on argument checks here)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
 def axis_frame(point: ArrayLike, direction: ArrayLike) -> FloatArray:
     """``T_world_fit`` (4×4) with origin ``point`` and columns ``[d, e₁, e₂]`` (right-handed)."""
     d = np.asarray(direction, dtype=float)
     d = d / np.linalg.norm(d)
     helper = np.eye(3)[int(np.argmin(np.abs(d)))]
-    e1 = np.cross(d, helper)
+    e1 = _cross3(d, helper)
     e1 /= np.linalg.norm(e1)
     T = np.eye(4)
-    T[:3, :3] = np.column_stack([d, e1, np.cross(d, e1)])
+    T[:3, :3] = np.column_stack([d, e1, _cross3(d, e1)])
     T[:3, 3] = np.asarray(point, dtype=float)
     return T
 
@@ -160,16 +167,18 @@ def _residuals_jacobian(p_fit: FloatArray, x: FloatArray) -> tuple[FloatArray, F
     d_phi = np.array([-np.sin(phi) * np.cos(theta), np.cos(phi) * np.cos(theta), 0.0])
     d_theta = np.array([-np.cos(phi) * np.sin(theta), -np.sin(phi) * np.sin(theta), np.cos(theta)])
     v = p_fit - np.array([0.0, y0, z0])
-    vd = v @ d
-    u = v - vd[:, None] * d
-    rho = np.maximum(np.linalg.norm(u, axis=1), 1e-12)
+    along = v @ np.column_stack([d, d_phi, d_theta])  # v·d, v·∂d/∂φ, v·∂d/∂θ
+    vd = along[:, 0]
+    u1, u2 = v[:, 1] - vd * d[1], v[:, 2] - vd * d[2]
+    u0 = v[:, 0] - vd * d[0]
+    rho = np.maximum(np.sqrt(u0 * u0 + u1 * u1 + u2 * u2), 1e-12)
     J = np.empty((len(p_fit), 5))
-    J[:, 0] = -u[:, 1] / rho
-    J[:, 1] = -u[:, 2] / rho
+    J[:, 0] = -u1 / rho
+    J[:, 1] = -u2 / rho
     J[:, 2] = -1.0
-    g = -(vd / rho)[:, None] * v
-    J[:, 3] = g @ d_phi
-    J[:, 4] = g @ d_theta
+    scale = -vd / rho  # ∂ρ/∂d = −(v·d) v/ρ, projected on ∂d/∂φ and ∂d/∂θ
+    J[:, 3] = scale * along[:, 1]
+    J[:, 4] = scale * along[:, 2]
     return rho - radius, J
 
 

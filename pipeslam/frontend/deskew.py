@@ -27,8 +27,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeslam.errors import InputError
-from pipeslam.frontend.lidar_points import transform
-from pipeslam.geometry import invert, so3_log
+from pipeslam.frontend.lidar_points import rotation_vectors, transform
+from pipeslam.geometry import invert
 
 __all__ = ["PosesAt", "deskew_to_base", "deskew_to_odom", "sample_poses"]
 
@@ -78,11 +78,12 @@ def deskew_to_odom(
     knot_t = np.linspace(t0, t1, knots).round().astype(np.int64)
     T_k = sample_poses(poses_at, knot_t)
     D = invert(T_k[0]) @ T_k
-    theta_k, u_k = so3_log(D[:, :3, :3]), D[:, :3, 3]  # (K, 3) each
-    t_rel, knot_rel = (t - t0).astype(float), (knot_t - t0).astype(float)
-    theta = np.column_stack([np.interp(t_rel, knot_rel, theta_k[:, i]) for i in range(3)])
-    u = np.column_stack([np.interp(t_rel, knot_rel, u_k[:, i]) for i in range(3)])
-    return transform(T_k[0], _rotate(theta, points_base) + u)
+    motion = np.hstack([rotation_vectors(D[:, :3, :3]), D[:, :3, 3]])  # (K, 6): θ_k, u_k
+    seg = np.clip(np.searchsorted(knot_t, t, side="right") - 1, 0, knots - 2)
+    alpha = ((t - knot_t[seg]) / np.maximum(knot_t[seg + 1] - knot_t[seg], 1))[:, None]
+    step = np.diff(motion, axis=0)
+    at = motion[seg] + alpha * step[seg]  # (N, 6): θ(t), u(t)
+    return transform(T_k[0], _rotate(at[:, :3], points_base) + at[:, 3:])
 
 
 def _rotate(theta: FloatArray, points: FloatArray) -> FloatArray:

@@ -97,19 +97,14 @@ class _Matches:
     cylinder: NDArray[np.int64]
 
 
-def _correspondences(
+def _nearest(
     src: FloatArray,
     labels: NDArray[np.int64],
     target: _Target,
     T: FloatArray,
     max_correspondence_m: float,
-) -> _Matches:
-    """Source points with their target point and normal within the gate.
-
-    The target point and normal are the nearest target point's, or for a
-    point on a cylinder the moved source point's projection on that cylinder
-    (at its fitted radius) and its radial direction.
-    """
+) -> NDArray[np.int64]:
+    """Row (N,) of each moved source point's nearest target point of its label in the gate, −1 for none."""
     moved = transform(T, src)
     idx = np.full(len(src), -1)
     for label, (tree, rows) in target.trees.items():
@@ -117,19 +112,29 @@ def _correspondences(
         dist, near = tree.query(moved[mine], distance_upper_bound=max_correspondence_m)
         ok = np.isfinite(dist)
         idx[mine[ok]] = rows[near[ok]]
-    found = idx >= 0
-    if found.sum() < 7:
+    if np.count_nonzero(idx >= 0) < 7:
         raise EstimationError(
-            f"registration: only {int(found.sum())} correspondences within "
+            f"registration: only {int(np.count_nonzero(idx >= 0))} correspondences within "
             f"{max_correspondence_m} m, cannot estimate 6 degrees of freedom"
         )
-    idx = idx[found]
-    q, n = target.points[idx], target.normals[idx]
-    cyl = target.surfaces.index[idx]
+    return idx
+
+
+def _matches(src: FloatArray, idx: NDArray[np.int64], target: _Target, T: FloatArray) -> _Matches:
+    """The correspondences of the source points with a target row ``idx`` (≥ 0) at the pose ``T``.
+
+    The target point and normal are the target row's, or for a row on a
+    cylinder the moved source point's projection on that cylinder (at its
+    fitted radius) and its radial direction.
+    """
+    found = idx >= 0
+    rows = idx[found]
+    q, n = target.points[rows], target.normals[rows]
+    cyl = target.surfaces.index[rows]
     on = cyl >= 0
     if on.any():
         c = target.surfaces.cylinders[cyl[on]]
-        rel = moved[found][on] - c[:, :3]
+        rel = transform(T, src[found][on]) - c[:, :3]
         axial = np.einsum("ij,ij->i", rel, c[:, 3:6])
         radial = rel - axial[:, None] * c[:, 3:6]
         radial /= np.maximum(np.linalg.norm(radial, axis=1, keepdims=True), 1e-12)
@@ -137,6 +142,17 @@ def _correspondences(
         q[on] = c[:, :3] + axial[:, None] * c[:, 3:6] + c[:, 6:7] * radial
         n[on] = radial
     return _Matches(src[found], q, n, cyl)
+
+
+def _correspondences(
+    src: FloatArray,
+    labels: NDArray[np.int64],
+    target: _Target,
+    T: FloatArray,
+    max_correspondence_m: float,
+) -> _Matches:
+    """Source points with their nearest target point (:func:`_nearest`) and its surface (:func:`_matches`)."""
+    return _matches(src, _nearest(src, labels, target, T, max_correspondence_m), target, T)
 
 
 def _normal_equations(

@@ -6,11 +6,14 @@ several.  Frames are kept in the odometry frame (deskewed with the predicted
 motion); a keyframe closes once, since its first frame, the predicted base
 has travelled ``distance_m`` (path length), turned ``rotation_deg`` (angle of
 the relative rotation) or ``time_s`` has passed, all counted from the previous
-keyframe (from the first frame for the first keyframe).  Its points are then
-expressed in the base frame at the keyframe time ``t_ns`` (the newest frame's
-stamp): ``p_base = T_odom_base(t_ns)⁻¹ · p_odom``, together with each point's
-range and the unit ray from the LiDAR origin (same frame) used for noise
-prediction.
+keyframe (from the first frame for the first keyframe).  The closed keyframe
+holds its points in the odometry frame with each point's range and frame;
+:meth:`AggregatedKeyframe.to_base` moves any of them (or their voxel
+centroids: a rigid motion commutes with the mean) into the base frame at the
+keyframe time ``t_ns`` (the newest frame's stamp),
+``p_base = T_odom_base(t_ns)⁻¹ · p_odom``, and
+:meth:`AggregatedKeyframe.rays_base` gives the unit rays from the LiDAR
+origin used for noise prediction, for the rows asked for only.
 """
 
 from __future__ import annotations
@@ -20,8 +23,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from pipeslam.frontend.lidar_points import row_norms, transform
-from pipeslam.geometry import invert, so3_log
+from pipeslam.frontend.lidar_points import rotation_angles, row_norms, transform
+from pipeslam.geometry import invert
 
 __all__ = ["AggregatedKeyframe", "KeyframeAggregator"]
 
@@ -30,19 +33,41 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True, slots=True)
 class AggregatedKeyframe:
-    """Points of one keyframe in the base frame at ``t_ns``.
+    """Points of one keyframe, kept in the odometry frame.
 
-    ``points_base`` (N, 3) m; ``range_m`` (N,) LiDAR range of each point;
-    ``ray_base`` (N, 3) unit ray directions (base frame at ``t_ns``);
-    ``T_odom_base`` (4, 4) the predicted pose at ``t_ns``; ``n_frames`` frames merged.
+    ``points_odom`` (N, 3) m; ``range_m`` (N,) LiDAR range of each point;
+    ``frame_index`` (N,) the frame each point came from; ``origins_odom``
+    (F, 3) each frame's LiDAR origin; ``T_odom_base`` (4, 4) the predicted pose
+    at ``t_ns``; ``n_frames`` frames merged.
     """
 
     t_ns: int
-    points_base: FloatArray
+    points_odom: FloatArray
     range_m: FloatArray
-    ray_base: FloatArray
+    frame_index: NDArray[np.int64]
+    origins_odom: FloatArray
     T_odom_base: FloatArray
     n_frames: int
+
+    def to_base(self, points_odom: FloatArray) -> FloatArray:
+        """Points (K, 3) from the odometry frame into the base frame at ``t_ns``."""
+        return transform(invert(self.T_odom_base), points_odom)
+
+    def rays_base(self, rows: NDArray[np.int64]) -> FloatArray:
+        """Unit rays (K, 3) from their frame's LiDAR origin to the points ``rows``, base frame."""
+        rays = self.points_odom[rows] - self.origins_odom[self.frame_index[rows]]
+        norms = row_norms(rays)[:, None]
+        return (rays / np.where(norms > 0, norms, 1.0)) @ self.T_odom_base[:3, :3]
+
+    @property
+    def points_base(self) -> FloatArray:
+        """(N, 3) all points in the base frame at ``t_ns``."""
+        return self.to_base(self.points_odom)
+
+    @property
+    def ray_base(self) -> FloatArray:
+        """(N, 3) unit rays of all points, base frame at ``t_ns``."""
+        return self.rays_base(np.arange(len(self.points_odom)))
 
 
 @dataclass
@@ -89,7 +114,7 @@ class KeyframeAggregator:
             self._path_m += float(np.linalg.norm(T_odom_base[:3, 3] - self._last_pose[:3, 3]))
         self._last_pose = T_odom_base
         rel = invert(self._anchor_pose) @ T_odom_base
-        turned_deg = float(np.degrees(np.linalg.norm(so3_log(rel[:3, :3]))))
+        turned_deg = float(np.degrees(rotation_angles(rel[:3, :3])))
         elapsed_s = (int(t_ns) - self._anchor_t_ns) * 1e-9
         return (
             self._path_m >= self.distance_m
@@ -102,20 +127,13 @@ class KeyframeAggregator:
         if not self._frames or self._last_pose is None:
             return None
         T_odom_base = self._last_pose
-        T_base_odom = invert(T_odom_base)
-        points = transform(T_base_odom, np.vstack([f.points_odom for f in self._frames]))
-        origins = np.repeat(
-            transform(T_base_odom, np.array([f.origin_odom for f in self._frames])),
-            [len(f.points_odom) for f in self._frames],
-            axis=0,
-        )
-        rays = points - origins
-        norms = row_norms(rays)[:, None]
+        sizes = [len(f.points_odom) for f in self._frames]
         keyframe = AggregatedKeyframe(
             t_ns=self._frames[-1].t_ns,
-            points_base=points,
+            points_odom=np.vstack([f.points_odom for f in self._frames]),
             range_m=np.concatenate([f.range_m for f in self._frames]),
-            ray_base=rays / np.where(norms > 0, norms, 1.0),
+            frame_index=np.repeat(np.arange(len(sizes)), sizes),
+            origins_odom=np.array([f.origin_odom for f in self._frames]),
             T_odom_base=T_odom_base,
             n_frames=len(self._frames),
         )

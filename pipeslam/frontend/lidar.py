@@ -183,14 +183,10 @@ class LidarFrontend:
         if agg is None:
             return None
         cfg = self.cfg
-        grid = voxel_reduce(
-            agg.points_base, cfg.voxel_m, np.column_stack([agg.range_m, agg.ray_base]), agg.t_ns
-        )
-        points, picked = grid.centroids, agg.points_base[grid.pick]
-        range_m = grid.sums[:, 0] / grid.counts
-        ray = grid.sums[:, 1:] / np.maximum(
-            np.linalg.norm(grid.sums[:, 1:], axis=1, keepdims=True), 1e-12
-        )
+        points_base = agg.points_base
+        grid = voxel_reduce(points_base, cfg.voxel_m, agg.t_ns)
+        points, picked = grid.centroids, points_base[grid.pick]
+        range_m, ray = agg.range_m[grid.pick], agg.rays_base(grid.pick)
         if cfg.sor_enabled:  # outlier removal on the voxelised keyframe (lidar_preprocess, step 3)
             if cfg.sor_voxel_m > 0.0:
                 coarse, parent = voxel_downsample_indexed(points, cfg.sor_voxel_m)

@@ -13,8 +13,8 @@
    after deskew and aggregation, where it no longer mixes per-point times.
    The LiDAR front end runs step 3 there too, on the voxel centroids (five
    times fewer points than the raw frames it gathers, and a mid-air outlier
-   stays isolated there), with :func:`voxel_reduce` (centroids, per-voxel
-   sums and one random member per voxel from one sort) and
+   stays isolated there), with :func:`voxel_reduce` (centroids and one
+   random member per voxel from one sort) and
    :func:`isolated_outlier_mask` (the statistic only where an outlier
    can be).
 
@@ -141,60 +141,55 @@ def isolated_outlier_mask(
 class VoxelGrid:
     """Points reduced to voxels (:func:`voxel_reduce`), voxels in ascending key order.
 
-    ``centroids`` (M, 3); ``sums`` (M, K) per-voxel sums of the given values;
-    ``counts`` (M,) points per voxel; ``pick`` (M,) the index of one member
-    per voxel drawn at random (seeded); ``inverse`` (N,) each point's voxel.
+    ``centroids`` (M, 3); ``counts`` (M,) points per voxel; ``pick`` (M,) the
+    index of one member per voxel drawn at random (seeded); ``inverse`` (N,)
+    each point's voxel.
     """
 
     centroids: FloatArray
-    sums: FloatArray
     counts: NDArray[np.int64]
     pick: NDArray[np.int64]
     inverse: NDArray[np.int64]
 
 
-def voxel_reduce(points: NDArray, voxel_m: float, values: NDArray, seed: int) -> VoxelGrid:
-    """Voxel centroids, per-voxel sums of ``values`` and one random member per voxel, from one sort.
+def voxel_reduce(points: NDArray, voxel_m: float, seed: int) -> VoxelGrid:
+    """Voxel centroids and one random member per voxel, from one sort of the points (N, 3).
 
-    ``points`` (N, 3), ``values`` (N, K), ``voxel_m`` > 0.  The random
-    member is the one first in a seeded random permutation of the points
-    (a uniform draw that does not depend on the point's position or noise);
-    voxels are ordered as :func:`voxel_downsample_indexed` orders them.
+    The random member is the one first in a seeded random permutation of the
+    points (a uniform draw that does not depend on the point's position or
+    noise); voxels are ordered as :func:`voxel_downsample_indexed` orders
+    them.  ``voxel_m`` ≤ 0 keeps every point as its own voxel.
     """
     points = np.asarray(points, dtype=float)
-    values = np.asarray(values, dtype=float).reshape(len(points), -1)
     n = len(points)
-    if points.ndim != 2 or points.shape[1] != 3 or n == 0 or voxel_m <= 0:
-        raise InputError(
-            f"voxel_reduce: expected (N > 0, 3) points and voxel_m > 0, "
-            f"got {points.shape} and {voxel_m}"
+    if points.ndim != 2 or points.shape[1] != 3 or n == 0:
+        raise InputError(f"voxel_reduce: expected (N > 0, 3) points, got {points.shape}")
+    if voxel_m <= 0:
+        every = np.arange(n)
+        return VoxelGrid(
+            centroids=points, counts=np.ones(n, dtype=np.int64), pick=every, inverse=every
         )
     keys = np.floor(points / voxel_m).astype(np.int64)
-    keys -= keys.min(axis=0)
-    extent = keys.max(axis=0) + 1
+    columns = [keys[:, k] - keys[:, k].min() for k in range(3)]  # column-wise: faster than axis=0
+    extent = [int(c.max()) + 1 for c in columns]
     rank = np.empty(n, dtype=np.int64)
     rank[np.random.default_rng(seed).permutation(n)] = np.arange(n)
-    if float(np.prod(extent.astype(float))) * n < 2.0**62:  # voxel and rank in one int64
-        linear = (keys[:, 0] * extent[1] + keys[:, 1]) * extent[2] + keys[:, 2]
+    if float(np.prod(np.array(extent, dtype=float))) * n < 2.0**62:  # voxel, rank in one int64
+        linear = (columns[0] * extent[1] + columns[1]) * extent[2] + columns[2]
         order = np.argsort(linear * n + rank)  # by voxel, then by the random rank
         sorted_keys = linear[order]
         change = sorted_keys[1:] != sorted_keys[:-1]
     else:
-        order = np.lexsort((rank, keys[:, 2], keys[:, 1], keys[:, 0]))
-        sorted_keys = keys[order]
-        change = np.any(sorted_keys[1:] != sorted_keys[:-1], axis=1)
+        order = np.lexsort((rank, columns[2], columns[1], columns[0]))
+        sorted_cols = keys[order]
+        change = np.any(sorted_cols[1:] != sorted_cols[:-1], axis=1)
     starts = np.flatnonzero(np.concatenate([[True], change]))
     counts = np.diff(np.append(starts, n))
-    stacked = np.hstack([points, values])[order]
-    sums = np.add.reduceat(stacked, starts, axis=0)
     inverse = np.empty(n, dtype=np.int64)
     inverse[order] = np.repeat(np.arange(len(starts)), counts)
+    sums = np.column_stack([np.bincount(inverse, points[:, k], len(starts)) for k in range(3)])
     return VoxelGrid(
-        centroids=sums[:, :3] / counts[:, None],
-        sums=sums[:, 3:],
-        counts=counts,
-        pick=order[starts],
-        inverse=inverse,
+        centroids=sums / counts[:, None], counts=counts, pick=order[starts], inverse=inverse
     )
 
 

@@ -74,6 +74,8 @@ from pipeslam.frontend.icp_terms import (
     _check_labels,
     _check_weight,
     _correspondences,
+    _matches,
+    _nearest,
     _normal_equations,
     _Surfaces,
     _Target,
@@ -94,6 +96,7 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 _TUKEY_95 = 4.685  # Tukey biweight constant for 95 % efficiency, in residual sigmas
 _SWING_STEPS = 2  # the iteration swings: this many steps in a row undid most of the one before
+_RESEEK = 1e-3  # m / rad: smaller steps keep the nearest neighbours of the step before
 
 
 def register(
@@ -279,15 +282,23 @@ def _gauss_newton(
     so what is left is about as much again), or when ``_SWING_STEPS`` steps
     in a row undid most of the step before (``|Δ_k + Δ_{k−1}| < ½ |Δ_k|``):
     the correspondences or weights flip between two sets and the pose swings
-    between two solutions that close apart.
+    between two solutions that close apart.  After a step below ``_RESEEK``
+    (0.1 mm, a hundredth of the map's point spacing) the nearest neighbours
+    are kept (the cylinder projections are still recomputed): re-seeking
+    them after such a move only flips a few matches on the boundary between
+    two target points, which kept the pose wandering along a pipe's flat
+    directions without settling.
     Returns the pose and the radius offsets.
     """
     T = T_init.copy()
     dR = np.zeros(len(prior) - 6)
     R0t, t0 = T_init[:3, :3].T, T_init[:3, 3]
     previous, swings = np.zeros(6), 0
+    step = np.inf
     for _ in range(max_iterations):
-        m = _correspondences(src, labels, target, T, max_correspondence_m)
+        if step > _RESEEK:  # nearest neighbours again only after a move that can change them
+            idx = _nearest(src, labels, target, T, max_correspondence_m)
+        m = _matches(src, idx, target, T)
         r, w, _, H, g = _normal_equations(m, T, dR, robust_kernel_m)
         _check_weight(w, len(m.p))
         xi = np.concatenate([so3_log(R0t @ T[:3, :3]), R0t @ (T[:3, 3] - t0), dR])

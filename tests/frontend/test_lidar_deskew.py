@@ -9,8 +9,9 @@ from test_lidar_synth import T_BASE_LIDAR, cylinder_residual, pose_fn, simulate_
 from pipeslam.cylinder import fit_cylinder
 from pipeslam.errors import InputError
 from pipeslam.frontend.deskew import deskew_to_base, deskew_to_odom
+from pipeslam.frontend.lidar_points import rotation_angles, rotation_vectors
 from pipeslam.frontend.lidar_preprocess import range_mask
-from pipeslam.geometry import transform_points
+from pipeslam.geometry import so3_exp, so3_log, transform_points
 
 RADIUS = 0.3
 
@@ -72,3 +73,15 @@ def test_bad_poses_at_is_named():
         deskew_to_odom(pts, np.array([0, 5, 10]), lambda t: np.eye(4), T_BASE_LIDAR)
     with pytest.raises(InputError, match=r"point_t_ns: expected shape \(3,\)"):
         deskew_to_odom(pts, np.array([0, 5]), lambda t: np.eye(4), T_BASE_LIDAR)
+
+
+def test_rotation_vectors_and_angles_match_so3_log():
+    rng = np.random.default_rng(4)
+    axes = rng.normal(size=(200, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    angles = np.concatenate([[0.0, 1e-12, 1e-8], np.geomspace(1e-6, 3.0, 197)])
+    theta = axes * angles[:, None]
+    R = so3_exp(theta)
+    np.testing.assert_allclose(rotation_vectors(R), theta, atol=1e-12)
+    np.testing.assert_allclose(rotation_angles(R), angles, atol=1e-12)
+    np.testing.assert_allclose(rotation_vectors(R), so3_log(R), atol=1e-12)

@@ -91,18 +91,16 @@ def test_voxel_centroids():
 def test_voxel_reduce_matches_the_centroids_and_draws_each_member_alike():
     rng = np.random.default_rng(11)
     pts = rng.uniform(0.0, 0.2, (4000, 3))
-    values = rng.normal(size=(4000, 2))
     centroids, inverse = voxel_downsample_indexed(pts, 0.05)
-    grid = voxel_reduce(pts, 0.05, values, seed=1)
+    grid = voxel_reduce(pts, 0.05, seed=1)
     np.testing.assert_allclose(grid.centroids, centroids, atol=1e-12)
     np.testing.assert_array_equal(grid.inverse, inverse)
     np.testing.assert_array_equal(grid.counts, np.bincount(inverse))
-    np.testing.assert_allclose(grid.sums[:, 1], np.bincount(inverse, values[:, 1]), atol=1e-12)
     np.testing.assert_array_equal(grid.inverse[grid.pick], np.arange(len(centroids)))
     # over many seeds each of a voxel's members is picked with probability 1 / count
     voxel = int(np.argmax(grid.counts))
     members = np.flatnonzero(inverse == voxel)
-    picks = np.array([voxel_reduce(pts, 0.05, values, seed=s).pick[voxel] for s in range(1000)])
+    picks = np.array([voxel_reduce(pts, 0.05, seed=s).pick[voxel] for s in range(1000)])
     share = np.array([(picks == m).mean() for m in members])
     expected = 1.0 / len(members)
     assert np.all(np.abs(share - expected) < 5.0 * np.sqrt(expected * (1 - expected) / 1000))
@@ -128,5 +126,7 @@ def test_isolated_outliers_go_and_surfaces_stay():
 
 
 def test_voxel_reduce_names_bad_input():
-    with pytest.raises(InputError, match=r"voxel_reduce: expected \(N > 0, 3\) points"):
-        voxel_reduce(np.zeros((4, 2)), 0.1, np.zeros((4, 1)), seed=0)
+    with pytest.raises(
+        InputError, match=r"voxel_reduce: expected \(N > 0, 3\) points, got \(4, 2\)"
+    ):
+        voxel_reduce(np.zeros((4, 2)), 0.1, seed=0)

@@ -20,10 +20,18 @@ even subsample of at most ``frontend.ring.keyframe_fit_max_points`` wall
 points (every k-th in frame and ring order, so every frame and angle stays
 represented).  It is for a fit warm-started from the last one: a cold start
 (RANSAC on point normals) needs the dense rings, i.e. all of ``wall``.
+
+Where there is no last fit (the first keyframe, after a bend or a junction)
+the rings themselves give the start: the middle frame's own wall fit
+(:attr:`RingKeyframe.axis_start`, its axis line and radius in the keyframe's
+base frame), refined on all wall points by
+:func:`~pipeslam.frontend.ring_keyframe_fit.fit_ring_keyframe`
+(:func:`start_fit`) — a few milliseconds instead of a RANSAC search.
 """
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -31,13 +39,17 @@ import gtsam
 import numpy as np
 from numpy.typing import NDArray
 
-from pipeslam.errors import InputError
+from pipeslam.cylinder import CylinderFit
+from pipeslam.errors import InputError, PipeslamError
 from pipeslam.factors.ring import ring_point_sigmas
-from pipeslam.frontend.ring import RingFrontend
+from pipeslam.frontend.ring import RingBatch, RingFrontend
+from pipeslam.frontend.ring_keyframe_fit import fit_ring_keyframe
 from pipeslam.geometry import invert
 from pipeslam.types import RingFrame
 
-__all__ = ["RingKeyframe", "build_ring_keyframe"]
+__all__ = ["RingKeyframe", "build_ring_keyframe", "start_fit"]
+
+log = logging.getLogger(__name__)
 
 FloatArray = NDArray[np.float64]
 PosesAt = Callable[[NDArray[np.int64]], FloatArray]
@@ -50,7 +62,8 @@ class RingKeyframe:
     """``t_ns`` the middle kept frame's stamp; ``points_base`` (M, 3) m in that frame's base
     frame, reflections removed; ``sigma_m`` (M,) wall-normal noise; ``wall`` (M,) wall points
     (not inward stretches); ``fit`` (M,) the subsample of them for the keyframe's cylinder
-    fit; ``n_frames`` frames that contributed."""
+    fit; ``n_frames`` frames that contributed; ``axis_start`` (point (3,), unit direction (3,),
+    radius) of the middle frame's own wall fit in the keyframe's base frame."""
 
     t_ns: int
     points_base: FloatArray
@@ -58,6 +71,7 @@ class RingKeyframe:
     wall: NDArray[np.bool_]
     fit: NDArray[np.bool_]
     n_frames: int
+    axis_start: tuple[FloatArray, FloatArray, float]
 
 
 def build_ring_keyframe(
@@ -102,4 +116,36 @@ def build_ring_keyframe(
     stride = -(-n_wall // frontend.settings.keyframe_fit_max_points)  # ceil
     fit = wall.copy()
     fit[np.flatnonzero(wall)[np.arange(n_wall) % stride != 0]] = False
-    return RingKeyframe(t_kf, points_kf, sigma, wall, fit, len(batch))
+    return RingKeyframe(
+        t_kf,
+        points_kf,
+        sigma,
+        wall,
+        fit,
+        len(batch),
+        _axis_start(batch, len(batch) // 2, T_base_ring),
+    )
+
+
+def _axis_start(
+    batch: RingBatch, mid: int, T_base_ring: FloatArray
+) -> tuple[FloatArray, FloatArray, float]:
+    """Frame ``mid``'s wall fit as (point, direction, radius) in its base frame (the keyframe's).
+
+    The wall ``(a_y, a_z, τ_y, τ_z, R)`` has its axis through ``(0, a_y, a_z)`` along
+    ``(1, tan τ_y, tan τ_z)`` in the ring frame.
+    """
+    a_y, a_z, tau_y, tau_z, radius = batch.walls[mid]
+    d = np.array([1.0, np.tan(tau_y), np.tan(tau_z)])
+    point = T_base_ring[:3, :3] @ np.array([0.0, a_y, a_z]) + T_base_ring[:3, 3]
+    direction = T_base_ring[:3, :3] @ (d / np.linalg.norm(d))
+    return point, direction, float(radius)
+
+
+def start_fit(kf: RingKeyframe) -> CylinderFit | None:
+    """A start for the keyframe's axis fit from its own rings (module docstring); None if it fails."""
+    try:
+        return fit_ring_keyframe(kf.points_base[kf.wall], kf.sigma_m[kf.wall], *kf.axis_start)
+    except PipeslamError as err:
+        log.debug("ring keyframe at %d ns: no start from its rings (%s)", kf.t_ns, err)
+        return None

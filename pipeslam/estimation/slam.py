@@ -47,7 +47,7 @@ from pipeslam.estimation.deadreckoning import DeadReckoning
 from pipeslam.estimation.lidar_icp import IcpCheck
 from pipeslam.estimation.pieces import Piece, PieceTracker
 from pipeslam.estimation.pipe_end import RimMeasurement, rim_measurement
-from pipeslam.estimation.ring_keyframes import build_ring_keyframe
+from pipeslam.estimation.ring_keyframes import build_ring_keyframe, start_fit
 from pipeslam.estimation.smoother import make_smoother
 from pipeslam.factors.axis_line import axis_line_measurement, make_axis_line_factor
 from pipeslam.factors.continuity import make_bend_factor, make_joint_factor
@@ -245,6 +245,8 @@ class PipeSlam:
         kf = build_ring_keyframe(self._ring, bucket.frames, self._dr.poses_at, guess)
         if kf is None:
             return
+        if last is None:  # the axis fit starts from the rings' own walls instead of a RANSAC search
+            self._last_fit = last = start_fit(kf)
         # a warm-started fit needs only the subsample; a cold start (RANSAC on point normals) the dense rings
         use = kf.fit if last is not None else kf.wall
         self._add_keyframe(

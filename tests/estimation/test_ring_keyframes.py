@@ -10,7 +10,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "frontend"))
 from test_ring_forward_model import PIPE_RADIUS_M, cast_ring, ring_config
 
-from pipeslam.estimation.ring_keyframes import build_ring_keyframe
+from pipeslam.estimation.ring_keyframes import build_ring_keyframe, start_fit
 from pipeslam.frontend.ring import RingFrontend
 from pipeslam.types import RingFrame
 
@@ -97,3 +97,19 @@ def test_no_keyframe_without_usable_frames() -> None:
     dark = [RingFrame(k, np.full(N_ANGLES, np.nan), THETA.copy()) for k in range(3)]
     assert build_ring_keyframe(frontend, dark, _poses_at, None) is None
     assert frontend.counts["skipped_no_laser"] == 3
+
+
+def test_the_rings_own_walls_start_the_axis_fit() -> None:
+    rng = np.random.default_rng(14)
+    frontend = RingFrontend(ring_config())
+    kf = build_ring_keyframe(frontend, _frames(rng, 9), _poses_at, None)
+    assert kf is not None
+    point, direction, radius = kf.axis_start  # the middle frame's wall: near the true axis already
+    assert abs(radius - PIPE_RADIUS_M) < 1e-4 and direction[0] > 0.999
+    np.testing.assert_allclose(point[1:], -OFFSET, atol=1e-3)
+    fit = start_fit(kf)
+    assert fit is not None and fit.converged
+    assert abs(fit.radius_m - PIPE_RADIUS_M) < 4 * fit.radius_sigma_m + 2e-6
+    # the true axis passes through (x, −offset_y, −offset_z) along base x
+    np.testing.assert_allclose(fit.point[1:], -OFFSET, atol=5e-5)
+    assert np.degrees(np.arccos(abs(fit.direction[0]))) < 0.3

@@ -62,6 +62,7 @@ from pipeslam.factors.wheel_calibration import (
 from pipeslam.frontend.icp_information import Registration
 from pipeslam.frontend.lidar_preprocess import voxel_downsample
 from pipeslam.geometry import invert
+from pipeslam.memory import release_free_memory
 from pipeslam.products import RunProducts
 from pipeslam.types import EncoderSample, ImuSample, LidarScan, Message, RingFrame, Trajectory
 
@@ -488,6 +489,7 @@ class PipeSlam:
         cov = np.stack([result.covariances[key] for key in keys])
         t = np.array([kf.t_ns for kf in self._keyframes], dtype=np.int64)
         points_map, point_sigma, pose_index = self._place_map(T)
+        release_free_memory()  # the keyframes' small arrays, freed, would stay resident
         self._pieces.remember(result.values)
         sigmas_r = {
             j: float(np.sqrt(result.covariances[R(j)][0, 0]))

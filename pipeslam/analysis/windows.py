@@ -41,7 +41,7 @@ from pipeslam.analysis.profile import Profile
 from pipeslam.analysis.segments import Segment, mission_diameter
 from pipeslam.config import PipeslamConfig
 from pipeslam.cylinder import cylinder_residuals
-from pipeslam.errors import ConfigError
+from pipeslam.errors import ConfigError, EstimationError
 from pipeslam.products import RunProducts
 from pipeslam.types import Trajectory
 
@@ -254,7 +254,9 @@ def analyze_mission(
     """:func:`analyze`, in windows of ``window_m`` (+ ``overlap_m`` each side) for a long map.
 
     See the module docstring.  Raises :class:`ConfigError` for a window not
-    longer than twice its overlap, and whatever :func:`analyze` raises.
+    longer than its overlap, :class:`EstimationError` if no window can be
+    analysed (a window that cannot is left out with a note; its points keep NaN
+    coordinates and deviations), and whatever :func:`analyze` raises on a short map.
     """
     if not (window_m > 0 and 0 < overlap_m < window_m):
         raise ConfigError(
@@ -279,25 +281,36 @@ def analyze_mission(
         k1 = int(np.searchsorted(travel, travel[k_hi - 1] + overlap_m, side="right"))
         rows_w = slice(starts[k0], starts[k1]) if order is None else order[starts[k0] : starts[k1]]
         window = _window_products(products, k0, k1, rows_w, offset)
-        a = analyze(window, config)
+        try:
+            a: PipeAnalysis | None = analyze(window, config)
+        except EstimationError as err:  # e.g. a stretch without wall: the rest is still analysed
+            a = None
+            stitch.notes.append(f"keyframes {k_lo}-{k_hi} not analysed: {err}")
+
+        def chainage(k: int, a: PipeAnalysis | None = a, k0: int = k0) -> float:
+            """Window-local chainage of pose k: on the window's centreline, else the path length."""
+            if a is None:
+                return float(travel[k] - travel[k0])
+            return float(project_points(a.centerline, positions[[k]]).chainage_m[0])
+
         last = w == len(bounds) - 2
-        s_hi = (
-            np.inf
-            if last
-            else offset + float(project_points(a.centerline, positions[[k_hi]]).chainage_m[0])
-        )
-        rows_c = (
-            slice(starts[k_lo], starts[k_hi])
-            if order is None
-            else order[starts[k_lo] : starts[k_hi]]
-        )
-        keep = slice(starts[k_lo] - starts[k0], starts[k_hi] - starts[k0])
-        stitch.add(a, _Core(k_lo, k_hi, s_lo, s_hi, offset), rows_c, keep, window)
+        s_hi = np.inf if last else offset + chainage(k_hi)
+        if a is not None:
+            rows_c = (
+                slice(starts[k_lo], starts[k_hi])
+                if order is None
+                else order[starts[k_lo] : starts[k_hi]]
+            )
+            keep = slice(starts[k_lo] - starts[k0], starts[k_hi] - starts[k0])
+            stitch.add(a, _Core(k_lo, k_hi, s_lo, s_hi, offset), rows_c, keep, window)
         log.debug(
             "analysis window %d: keyframes %d-%d, chainage %.1f-%.1f m", w, k0, k1, s_lo, s_hi
         )
         if not last:  # the next window's chainage 0 is its first pose, placed on this centreline
-            first_next = int(np.searchsorted(travel, travel[k_hi] - overlap_m))
-            offset += float(project_points(a.centerline, positions[[first_next]]).chainage_m[0])
+            offset += chainage(int(np.searchsorted(travel, travel[k_hi] - overlap_m)))
             s_lo = s_hi
+    if not stitch.stations:
+        raise EstimationError(
+            f"no analysis window could be analysed: {'; '.join(stitch.notes[1:])}"
+        )
     return stitch.result()

@@ -56,8 +56,8 @@ def report_dict(products: RunProducts, analysis: PipeAnalysis) -> dict[str, Any]
         "points": len(products.points_map),
         "wall_noise_sigma_m": analysis.noise_sigma_m,
         "chainage_span_m": [
-            float(analysis.coords.chainage_m.min()),
-            float(analysis.coords.chainage_m.max()),
+            float(np.nanmin(analysis.coords.chainage_m)),
+            float(np.nanmax(analysis.coords.chainage_m)),
         ],
         "pieces": [
             {

@@ -11,7 +11,7 @@ from pipeslam.analysis import analyze
 from pipeslam.analysis.synthetic import SyntheticDefect, make_pipe_cloud
 from pipeslam.analysis.windows import analyze_mission
 from pipeslam.config import PipeslamConfig
-from pipeslam.errors import ConfigError
+from pipeslam.errors import ConfigError, EstimationError
 
 _DEFECTS = [
     SyntheticDefect("dent", 1.6, 90.0, 0.010, 0.15, 40.0),
@@ -102,3 +102,34 @@ def test_bad_windows_are_a_config_error():
     pipe = make_pipe_cloud(length_m=1.0, radius_m=0.1, density_per_cm2=0.3, seed=4)
     with pytest.raises(ConfigError, match="overlap_m < window_m"):
         analyze_mission(pipe.to_products(), PipeslamConfig(), window_m=1.0, overlap_m=2.0)
+
+
+def test_a_window_that_cannot_be_analysed_is_left_out(both, monkeypatch):
+    import pipeslam.analysis.windows as windows
+
+    _, products, _, windowed = both
+    real = windows.analyze
+
+    def failing_middle(window, config):
+        x0 = window.trajectory.positions[0, 0]
+        if 1.5 < x0 < 2.5:  # the second window (core 3-6 m) starts at 2 m
+            raise EstimationError("only 1 slices of 0.05 m hold 30 map points; cannot trace")
+        return real(window, config)
+
+    monkeypatch.setattr(windows, "analyze", failing_middle)
+    partial = analyze_mission(products, PipeslamConfig(), window_m=3.0, overlap_m=1.0)
+    assert any("not analysed: only 1 slices" in n for n in partial.notes)
+    lost = np.isnan(partial.deviation_m) & np.isfinite(windowed.deviation_m)
+    s = windowed.coords.chainage_m[lost]
+    assert lost.any() and s.min() > 2.5 and s.max() < 6.7  # the middle core's points only
+    kept = [a.kind for a in partial.anomalies if a.kind != "end"]
+    assert kept == ["dent", "obstacle", "dent"]  # 1.6 m, 2.95 m (first core) and 6.3 m
+    for a in partial.anomalies:  # the chainage after the gap is the path length's, within cm
+        near = min(windowed.anomalies, key=lambda b: abs(b.chainage_m - a.chainage_m))
+        assert a.chainage_m == pytest.approx(near.chainage_m, abs=0.02)
+
+    monkeypatch.setattr(
+        windows, "analyze", lambda *_: (_ for _ in ()).throw(EstimationError("no wall"))
+    )
+    with pytest.raises(EstimationError, match="no analysis window could be analysed: keyframes"):
+        analyze_mission(products, PipeslamConfig(), window_m=3.0, overlap_m=1.0)

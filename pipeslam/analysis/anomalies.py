@@ -12,10 +12,14 @@ Inward components (positive deviation) are classified as
 - ``end``: a ring of ≥ 300° at the far end of the data (a pipe end / cap);
 - ``deposit``: at least ``deposit_min_length_m`` long, centred within
   ``deposit_clock_tolerance_deg`` of the invert (180°);
-- ``obstacle``: flat-topped — on the median-filtered grid, the mean over cells
-  above a quarter of the maximum is at least ``obstacle_fill_ratio`` of the
-  maximum (a box, a root, a stone);
-- ``dent``: otherwise (a smooth depression).
+- ``obstacle``: steep-sided — the largest wall slope through its peak (the
+  difference of neighbouring cells of the median-filtered grid over their
+  spacing, along the axis and around the clock, arc length R·Δθ) is at least
+  ``obstacle_min_slope`` (1 = 45°): a box, a root, a stone standing on the
+  wall rises abruptly;
+- ``dent``: otherwise (the wall itself pushed in: a smooth depression whose
+  flanks are gentle), at most ``dent_max_width_deg`` wide (a wider smooth
+  inward bulge deforms the whole section: the profile's ovality reports it).
 
 Components other than an end that reach into the first or last half profile
 step of the survey are edges of the data, not features.  Outward components
@@ -36,6 +40,7 @@ significant (see :func:`detect_wall_anomalies`), is noise and is dropped.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -48,7 +53,15 @@ from scipy.sparse.csgraph import connected_components
 from pipeslam.analysis.deviation import WallGrid
 from pipeslam.config import AnalysisConfig
 
-__all__ = ["Anomaly", "detect_wall_anomalies", "label_wrapped", "robust_sigma"]
+__all__ = [
+    "Anomaly",
+    "detect_wall_anomalies",
+    "label_wrapped",
+    "robust_sigma",
+    "survey_rows",
+    "survey_span",
+    "within_bend",
+]
 
 FloatArray = NDArray[np.floating[Any]]
 BoolArray = NDArray[np.bool_]
@@ -98,6 +111,32 @@ def label_wrapped(mask: BoolArray) -> tuple[IntArray, int]:
     remap = np.unique(comp[1:], return_inverse=True)[1] + 1
     new = np.concatenate([[0], remap])
     return new[lab].astype(np.int64), int(remap.max()) if len(remap) else 0
+
+
+def survey_rows(grid: WallGrid, seen: float = 0.1, full: float = 0.5) -> tuple[int, int]:
+    """First and last row (inclusive) of the surveyed wall; (0, 0) if none.
+
+    The survey is the longest run of rows whose wall is seen over at least
+    ``seen`` of the clock (occupied cells), trimmed at both ends to the
+    first and last row seen over at least ``full``.  A stretch seen only in
+    part (the inner side of an elbow hidden from a ring sensor) stays inside
+    the survey; only rows with (almost) no wall end it.
+    """
+    occupancy = np.mean(grid.count > 0, axis=1)
+    runs, n = label(occupancy >= seen)
+    if n == 0:
+        return 0, 0
+    longest = int(np.argmax(np.bincount(runs.ravel())[1:])) + 1
+    rows = np.flatnonzero((runs == longest) & (occupancy >= full))
+    if rows.size == 0:
+        return 0, 0
+    return int(rows[0]), int(rows[-1])
+
+
+def survey_span(grid: WallGrid) -> tuple[float, float]:
+    """Chainage (m) where the surveyed wall begins and ends (see :func:`survey_rows`)."""
+    first, last = survey_rows(grid)
+    return grid.s0_m + first * grid.step_m, grid.s0_m + (last + 1) * grid.step_m
 
 
 def _circular_mean_deg(angles_deg: FloatArray, weights: FloatArray) -> float:
@@ -180,21 +219,55 @@ def _bed_depth(grid: WallGrid, rows: IntArray, cols: IntArray, clock_deg: float)
     return float(np.median(values)) if values.size else float("nan")
 
 
-def _fill(sharp: FloatArray) -> float:
-    """Mean over the cells above a quarter of the maximum, over the maximum (1 = flat top)."""
-    top = sharp.max()
-    return float(np.mean(sharp[sharp >= 0.25 * top]) / top) if top > 0 else 0.0
+def _flank_slope(
+    grid: WallGrid, rows: IntArray, cols: IntArray, value: FloatArray, radius_m: float
+) -> float:
+    """Steepest wall slope (m/m) on the row and column of the component's smoothed peak.
+
+    Largest |difference| of neighbouring finite cells of ``grid.sharp_m``
+    over the component's extent plus one cell on either side, divided by
+    the cell spacing: ``grid.step_m`` along the axis, ``radius_m · Δθ``
+    around the clock.  NaN if no two neighbouring cells are finite.
+    """
+    n_s, n_c = grid.sharp_m.shape
+    k = int(np.argmax(value))
+    i, j = int(rows[k]), int(cols[k])
+    half_c = int(np.max(np.abs((cols - j + n_c // 2) % n_c - n_c // 2))) + 1
+    around = grid.sharp_m[i, (j + np.arange(-half_c, half_c + 1)) % n_c]
+    along = grid.sharp_m[max(int(rows.min()) - 1, 0) : min(int(rows.max()) + 2, n_s), j]
+    steps = [
+        np.abs(np.diff(around)) / (radius_m * np.radians(grid.clock_step_deg)),
+        np.abs(np.diff(along)) / grid.step_m,
+    ]
+    slopes = np.concatenate(steps)
+    slopes = slopes[np.isfinite(slopes)]
+    return float(slopes.max()) if slopes.size else float("nan")
+
+
+def within_bend(s_m: float, bends: Sequence[Anomaly]) -> bool:
+    """Whether chainage ``s_m`` lies within a bend widened by half its length on either side."""
+    return any(b.start_m - 0.5 * b.length_m <= s_m <= b.end_m + 0.5 * b.length_m for b in bends)
 
 
 def detect_wall_anomalies(
-    grid: WallGrid, cfg: AnalysisConfig, point_sigma_m: float
+    grid: WallGrid,
+    cfg: AnalysisConfig,
+    point_sigma_m: float,
+    bends: Sequence[Anomaly] = (),
+    radius_m: float = float("nan"),
 ) -> tuple[list[Anomaly], BoolArray, float]:
     """Anomalies on the unrolled wall (see module docstring).
 
     ``point_sigma_m`` is the robust spread of single points' deviations; an
     inward component must also be significant: peak · √n / σ_point ≥
     ``noise_factor`` with n the points in its cells at or above half its
-    (smoothed) peak.
+    (smoothed) peak.  ``radius_m`` is the pipe's radius (m), for the wall
+    slope around the clock (NaN: no component is steep, all are dents).
+    Components centred within a bend of ``bends`` widened
+    by half its length on either side are neither reported nor masked: there
+    the straight-pipe wall reference does not hold (the axis is traced
+    through the bend's chord, a ring sensor's sections are oblique and hide
+    the inner side), so its deviations are not defects.
 
     Returns the anomalies, the (S, C) mask of cells that belong to a reported
     or outward component (dilated by one cell; for masking the reference
@@ -204,7 +277,7 @@ def detect_wall_anomalies(
     sigma = robust_sigma(g)
     seed = max(cfg.detect_depth_m, cfg.noise_factor * sigma)
     low = max(cfg.region_factor * sigma, 0.5 * cfg.detect_depth_m)
-    first, last = grid.surveyed_rows()
+    first, last = survey_rows(grid)
     inside = np.zeros(g.shape[0], dtype=bool)
     inside[first : last + 1] = True
     hole = inside[:, None] & (grid.support < 0.3)
@@ -219,8 +292,9 @@ def detect_wall_anomalies(
     for k in range(1, n + 1):
         rows, cols = np.nonzero(lab == k)
         c = _component(grid, rows, cols, g[rows, cols], grid.deviation_m[rows, cols])
-        c["fill"] = _fill(np.nan_to_num(grid.sharp_m[rows, cols]))
         if c["peak"] < seed or c["cells"] < cfg.min_component_cells:
+            continue
+        if within_bend(0.5 * (c["start"] + c["end"]), bends):
             continue
         flagged[rows, cols] = True
         length = c["end"] - c["start"]
@@ -234,7 +308,10 @@ def detect_wall_anomalies(
         ):
             kind, s_mid, clock = "deposit", 0.5 * (c["start"] + c["end"]), c["clock_mid"]
         else:
-            kind = "obstacle" if c["fill"] >= cfg.obstacle_fill_ratio else "dent"
+            slope = _flank_slope(grid, rows, cols, g[rows, cols], radius_m)
+            kind = "obstacle" if slope >= cfg.obstacle_min_slope else "dent"
+            if kind == "dent" and c["width"] > cfg.dent_max_width_deg:
+                continue  # a deformation of the whole section: the profile's ovality reports it
             s_mid, clock = c["s_peak"], c["clock"]
         depth = c["quadric"] if kind == "dent" and np.isfinite(c["quadric"]) else c["top"]
         if kind == "deposit":
@@ -253,7 +330,9 @@ def detect_wall_anomalies(
                 c["width"],
                 c["start"],
                 c["end"],
-                {"peak_m": c["peak"], "fill_ratio": c["fill"]},
+                {"peak_m": c["peak"]}
+                if kind in ("end", "deposit")
+                else {"peak_m": c["peak"], "flank_slope": slope},
             )
         )
 
@@ -264,7 +343,9 @@ def detect_wall_anomalies(
         rows, cols = np.nonzero(lab == k)
         v = depth_out[rows, cols]
         c = _component(grid, rows, cols, v, -grid.deviation_m[rows, cols])
-        if c["cells"] < cfg.min_component_cells:
+        if c["cells"] < cfg.min_component_cells or within_bend(
+            0.5 * (c["start"] + c["end"]), bends
+        ):
             continue
         if rows.min() <= first + edge or rows.max() >= last - edge:
             flagged[rows, cols] = True  # where the survey begins or ends, not a feature

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from pipeslam.analysis.anomalies import Anomaly
+from pipeslam.analysis.anomalies import Anomaly, survey_span
 from pipeslam.analysis.deviation import WallGrid
 
 __all__ = ["open_end"]
@@ -30,7 +30,7 @@ def open_end(
     ends, it stays at the end.  Over the second half of the poses (by
     chainage, spanning at least ``min_travel_m``) a fitted slope below 0.3
     means an end at the largest far limit of all poses (which must reach the well-seen
-    wall, :meth:`~pipeslam.analysis.deviation.WallGrid.surveyed_span`, to
+    wall, :func:`~pipeslam.analysis.anomalies.survey_span`, to
     within 0.1 m).  An end wall, seen or not, ends the view the same way.
     """
     far = np.full(len(pose_chainage_m), -np.inf)
@@ -40,7 +40,7 @@ def open_end(
     if np.count_nonzero(late) < 3 or np.ptp(s_late) < min_travel_m:
         return None
     slope = np.polyfit(s_late, far[late], 1)[0]
-    _, surveyed_end = grid.surveyed_span()
+    _, surveyed_end = survey_span(grid)
     end = float(np.max(far[np.isfinite(far)]))
     if slope >= 0.3 or end < surveyed_end - 0.1:
         return None

@@ -3,7 +3,7 @@
 A joint gap between two pipe pieces is often narrower than a wall-grid cell
 (1 cm against 2 cm), so it is found on rings of ``joint_bin_m`` along the
 axis instead: over each window of two neighbouring rings, f = the points
-deeper outward than ``t = max(detect_depth_m, 3 σ_point)`` (σ_point the
+deeper outward than ``t = max(detect_depth_m / 2, 3 σ_point)`` (σ_point the
 robust spread of single points' deviations) over the mean count of one ring
 (so a gap split by a ring edge counts fully).  A clean wall has f ≈ 0 (a 3σ
 tail); a gap as wide as a ring has f ≈ the share of its points past t.  Runs of windows
@@ -54,7 +54,7 @@ def detect_joints(
     s0 = float(np.floor(s.min() / step) * step)
     n = int(np.floor((s.max() - s0) / step)) + 1
     ring = np.floor((s - s0) / step).astype(np.int64)
-    out = dev < -max(cfg.detect_depth_m, 3.0 * point_sigma_m)
+    out = dev < -max(0.5 * cfg.detect_depth_m, 3.0 * point_sigma_m)
     total = np.bincount(ring, minlength=n + 1).astype(float)
     n_out = np.bincount(ring, weights=out.astype(float), minlength=n + 1)
     # outward points in a window of two rings per mean ring count: a gap split by a ring edge counts fully

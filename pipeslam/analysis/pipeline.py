@@ -29,7 +29,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from pipeslam.analysis.anomalies import Anomaly, detect_wall_anomalies
+from pipeslam.analysis.anomalies import (
+    Anomaly,
+    detect_wall_anomalies,
+    survey_span,
+    within_bend,
+)
 from pipeslam.analysis.bends import detect_bends
 from pipeslam.analysis.centerline import (
     Centerline,
@@ -105,7 +110,9 @@ class _Passes:
     point_sigma: float
 
 
-def _wall_passes(wc: WallCoordinates, mask: NDArray[np.bool_], cfg: AnalysisConfig) -> _Passes:
+def _wall_passes(
+    wc: WallCoordinates, mask: NDArray[np.bool_], cfg: AnalysisConfig, bends: list[Anomaly]
+) -> _Passes:
     """Clean-wall fit, deviations, grid and anomalies, refitted with the anomalies masked."""
     premasked = not mask.all()
     for it in range(cfg.reference_iterations + 1):
@@ -132,7 +139,8 @@ def _wall_passes(wc: WallCoordinates, mask: NDArray[np.bool_], cfg: AnalysisConf
         point_sigma = (
             float(1.4826 * np.median(np.abs(clean - np.median(clean)))) if clean.size else 0.0
         )
-        wall, flagged, sigma = detect_wall_anomalies(grid, cfg, point_sigma)
+        radius = float(np.nanmedian(sections.reference[:, 0]))
+        wall, flagged, sigma = detect_wall_anomalies(grid, cfg, point_sigma, bends, radius)
         i, j = _cell_of(grid, wc.chainage_m, wc.clock_deg)
         mask = ~flagged[i, j]
     return _Passes(sections, deviation, grid, wall, flagged, mask, sigma, point_sigma)
@@ -162,11 +170,13 @@ def analyze(products: RunProducts, config: PipeslamConfig) -> PipeAnalysis:
     positions = products.trajectory.positions
     cl = build_centerline(positions, pts, **trace)
     wc = project_points(cl, pts)
-    passes = _wall_passes(wc, np.ones(len(pts), dtype=bool), cfg)
+    bends = detect_bends(cl, cfg)  # first: the wall inside a bend is not examined for defects
+    passes = _wall_passes(wc, np.ones(len(pts), dtype=bool), cfg, bends)
     if not passes.mask.all():  # re-trace the axis without the defects (a long deposit moves it)
         cl = build_centerline(positions, pts, mask=passes.mask, init=cl, **trace)
         wc = project_points(cl, pts)
-        passes = _wall_passes(wc, passes.mask, cfg)
+        bends = detect_bends(cl, cfg)
+        passes = _wall_passes(wc, passes.mask, cfg, bends)
     sections, deviation, grid, wall, flagged = (
         passes.sections,
         passes.deviation,
@@ -175,12 +185,16 @@ def analyze(products: RunProducts, config: PipeslamConfig) -> PipeAnalysis:
         passes.flagged,
     )
     mask, sigma = passes.mask, passes.sigma
-    bends = detect_bends(cl, cfg)
     joints = detect_joints(
-        wc.chainage_m, wc.clock_deg, deviation, passes.point_sigma, grid.surveyed_span(), cfg
+        wc.chainage_m, wc.clock_deg, deviation, passes.point_sigma, survey_span(grid), cfg
     )
     openings = [(a.start_m, a.end_m) for a in wall if a.kind == "junction"]
-    joints = [jt for jt in joints if not any(lo <= jt.chainage_m <= hi for lo, hi in openings)]
+    joints = [
+        jt
+        for jt in joints
+        if not any(lo <= jt.chainage_m <= hi for lo, hi in openings)
+        and not within_bend(jt.chainage_m, bends)
+    ]
     wall += joint_geometry(joints, sections, cl)
     notes: list[str] = []
     if products.point_pose_index is None:

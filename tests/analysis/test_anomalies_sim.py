@@ -114,15 +114,14 @@ def test_sim_elbow_junction_and_obstacle(pirate):
     assert len(junctions) == 1
     assert junctions[0].chainage_m == pytest.approx(by_kind["junction"]["chainage_m"], abs=0.05)
     assert abs(_wrap(junctions[0].clock_deg - by_kind["junction"]["clock_deg"])) <= 20.0
-    # the 4 cm long box is found where it is and as high as it is; it is classified as a dent
-    # (too short along the axis for the flat-top test on 2 cm cells) - a known limitation
+    # the 4 cm long box is found where it is, as high as it is, and as an obstacle (steep flanks)
     obstacle = by_kind["obstacle"]
     inward = [a for a in analysis.anomalies if a.kind in ("obstacle", "dent")]
-    assert len(inward) == 1
+    assert len(inward) == 1 and inward[0].kind == "obstacle"
     assert inward[0].chainage_m == pytest.approx(obstacle["chainage_m"], abs=0.05)
     assert abs(_wrap(inward[0].clock_deg - obstacle["clock_deg"])) <= 20.0
     assert inward[0].depth_m == pytest.approx(obstacle["depth_m"], abs=0.002)
-    assert {a.kind for a in analysis.anomalies} <= {"bend", "junction", "obstacle", "dent"}
+    assert {a.kind for a in analysis.anomalies} <= {"bend", "junction", "obstacle"}
 
 
 def test_sim_joint_deflections_and_offsets(sewer):

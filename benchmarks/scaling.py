@@ -97,8 +97,14 @@ def simulate(scenario: str, length_m: float, seed: int, folder: Path) -> dict[st
     return _child([*cmd, "--out", str(folder), "--seed", str(seed)])
 
 
-def worker(mission: Path, mode: str, out_dir: Path, result: Path) -> None:
-    """In a child process: one ``pipeslam run``, its keyframe timings written to ``result``."""
+def worker(
+    mission: Path, mode: str, out_dir: Path, result: Path, estimate_only: bool = False
+) -> None:
+    """In a child process: one ``pipeslam run``, its keyframe timings written to ``result``.
+
+    With ``estimate_only`` the analysis and the output files are skipped (the
+    per-keyframe figures come from the estimate alone).
+    """
     import resource
 
     import pipeslam
@@ -112,24 +118,32 @@ def worker(mission: Path, mode: str, out_dir: Path, result: Path) -> None:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
     start = time.perf_counter()
-    stages: dict[str, float] = {}
+    stages: dict[str, float | bool | None] = {}
     try:  # what run_mission does, stage by stage
         config = resolve_config(mission)
         out_dir.mkdir(parents=True, exist_ok=True)
         write_text(out_dir / "config.yaml", config_to_yaml(config))
         products = estimate(mission, config, mode=mode)  # type: ignore[arg-type]
         stages["estimate_peak_rss_mib"], t = peak_mib(), time.perf_counter()
-        analysis = analyze_mission(products, config)
-        stages["analysis_s"], stages["analysis_peak_rss_mib"] = time.perf_counter() - t, peak_mib()
-        t = time.perf_counter()
-        write_run_outputs(out_dir, products, analysis, config)
-        stages["outputs_s"] = time.perf_counter() - t
+        if not estimate_only:
+            analysis = analyze_mission(products, config)
+            stages["analysis_s"] = time.perf_counter() - t
+            stages["analysis_peak_rss_mib"], t = peak_mib(), time.perf_counter()
+            write_run_outputs(out_dir, products, analysis, config)
+            stages["outputs_s"] = time.perf_counter() - t
     except PipeslamError as err:
         write_json(result, {"error": str(err), **stages})
         raise SystemExit(2) from err
     updates = np.asarray(
         products.keyframe_update_s if products.keyframe_update_s is not None else [], dtype=float
     )
+    cpu_s = getattr(products, "keyframe_cpu_s", None)  # absent in older snapshots
+    cpu = np.asarray(cpu_s if cpu_s is not None else [], dtype=float)
+    if len(cpu):
+        stages["cpu_median_ms"] = float(np.median(cpu) * 1e3)
+        stages["cpu_p99_ms"] = float(np.percentile(cpu, 99) * 1e3)
+        stages["cpu_max_ms"] = float(cpu[1:].max() * 1e3) if len(cpu) > 1 else None
+    stages["estimate_only"] = estimate_only
     write_json(
         result,
         {
@@ -150,11 +164,14 @@ def worker(mission: Path, mode: str, out_dir: Path, result: Path) -> None:
     )
 
 
-def run_one(mission: Path, mode: str, out_dir: Path, timeout_s: float | None) -> dict[str, Any]:
+def run_one(
+    mission: Path, mode: str, out_dir: Path, timeout_s: float | None, estimate_only: bool = False
+) -> dict[str, Any]:
     """One run in a child process; its worker result merged with the child's usage."""
     result = out_dir.with_suffix(".json")
     result.unlink(missing_ok=True)
     cmd = [sys.executable, __file__, "--worker", str(mission), mode, str(out_dir), str(result)]
+    cmd += ["estimate-only"] if estimate_only else []
     usage = _child(cmd, timeout_s)
     body = {} if not result.is_file() else json.loads(result.read_text())
     if usage["returncode"] != 0 and "error" not in body and "error" not in usage:
@@ -208,9 +225,10 @@ def plot(rows: list[dict[str, Any]], path: Path, scenario: str) -> None:
 def markdown(rows: list[dict[str, Any]]) -> str:
     """The table of docs/benchmarks.md's Scaling section."""
     lines = [
-        "| length | mode | keyframes | map points | update median | update p99 | estimate | analysis "
-        "| whole run | peak RSS after estimate | peak RSS | load avg |",
-        "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|",
+        "| length | mode | keyframes | map points | update median | update p99 | CPU/kf median "
+        "| CPU/kf p99 | estimate | analysis | whole run | peak RSS after estimate | peak RSS "
+        "| load avg |",
+        "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|",
     ]
 
     def opt(key: str, fmt: str) -> str:
@@ -224,23 +242,25 @@ def markdown(rows: list[dict[str, Any]]) -> str:
             )  # GTSAM's advice follows a blank line
             error = " ".join(first_paragraph.split()).replace("|", "/")
             lines.append(
-                f"| {r['length_m']:g} m | {r['mode']} | failed: {error} | | | | | | "
+                f"| {r['length_m']:g} m | {r['mode']} | failed: {error} | | | | | | | | "
                 f"{r['wall_s']:.0f} s | {opt('estimate_peak_rss_mib', '{:.0f} MiB')} | "
                 f"{r['peak_rss_mib']:.0f} MiB | {load} |"
             )
             continue
         lines.append(
             f"| {r['length_m']:g} m | {r['mode']} | {r['keyframes']} | {opt('points', '{:,}')} | "
-            f"{r['update_median_ms']:.1f} ms | {r['update_p99_ms']:.1f} ms | {r['estimate_s']:.0f} s | "
-            f"{opt('analysis_s', '{:.0f} s')} | {r['wall_s']:.0f} s | "
+            f"{r['update_median_ms']:.1f} ms | {r['update_p99_ms']:.1f} ms | "
+            f"{opt('cpu_median_ms', '{:.1f} ms')} | {opt('cpu_p99_ms', '{:.1f} ms')} | "
+            f"{r['estimate_s']:.0f} s | {opt('analysis_s', '{:.0f} s')} | {r['wall_s']:.0f} s | "
             f"{opt('estimate_peak_rss_mib', '{:.0f} MiB')} | {r['peak_rss_mib']:.0f} MiB | {load} |"
         )
     return "\n".join(lines)
 
 
 def main() -> None:
-    if len(sys.argv) == 6 and sys.argv[1] == "--worker":
-        worker(Path(sys.argv[2]), sys.argv[3], Path(sys.argv[4]), Path(sys.argv[5]))
+    if len(sys.argv) in (6, 7) and sys.argv[1] == "--worker":
+        only = sys.argv[6:] == ["estimate-only"]
+        worker(Path(sys.argv[2]), sys.argv[3], Path(sys.argv[4]), Path(sys.argv[5]), only)
         return
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="long")
@@ -267,6 +287,11 @@ def main() -> None:
     parser.add_argument(
         "--label", default="", help="a note stored in the JSON (e.g. the commit run)"
     )
+    parser.add_argument(
+        "--estimate-only",
+        action="store_true",
+        help="skip the analysis and output files (per-keyframe timings of the estimate only)",
+    )
     args = parser.parse_args()
     if args.table_from is not None:
         saved = [row for f in args.table_from for row in json.loads(f.read_text())["runs"]]
@@ -287,7 +312,13 @@ def main() -> None:
             row = {
                 "length_m": length,
                 "mode": mode,
-                **run_one(mission, mode, work / f"run-{length:g}m-{mode}", args.timeout),
+                **run_one(
+                    mission,
+                    mode,
+                    work / f"run-{length:g}m-{mode}",
+                    args.timeout,
+                    args.estimate_only,
+                ),
             }
             rows.append(row)
             sys.stderr.write(

@@ -113,10 +113,14 @@ def _estimate_graph(
     In real-time replay a message is handed over no earlier than its stamp
     (relative to the first) on the wall clock, as it would arrive on the
     robot; each keyframe's latency is the wall time from the arrival of the
-    message that closed it to its pose estimate.
+    message that closed it to its pose estimate.  Each keyframe's CPU time
+    (``RunProducts.keyframe_cpu_s``) is this thread's CPU time over the
+    messages read and fed since the previous keyframe closed.
     """
     slam = PipeSlam(config, mode, sensor)
     latencies: list[float] = []
+    cpu: list[float] = []
+    cpu_mark = time.thread_time()
     t0_msg: int | None = None
     t0_wall = time.perf_counter()
     for msg in messages:
@@ -127,11 +131,17 @@ def _estimate_graph(
             wait = due - time.perf_counter()
             if wait > 0:
                 time.sleep(wait)
-            if slam.feed(msg) is not None:  # latency counts any backlog: the message arrived at `due`
+            closed = slam.feed(msg) is not None
+            if closed:  # latency counts any backlog: the message arrived at `due`
                 latencies.append(time.perf_counter() - due)
         else:
-            slam.feed(msg)
+            closed = slam.feed(msg) is not None
+        if closed:
+            now = time.thread_time()
+            cpu.append(now - cpu_mark)
+            cpu_mark = now
     products = slam.finish()
+    products.keyframe_cpu_s = np.asarray(cpu)
     if realtime and latencies:
         lat = np.asarray(latencies)
         kept_up = bool(np.percentile(lat, 99) < 0.1 and lat[-min(len(lat), 20):].mean() < 0.5)

@@ -50,7 +50,10 @@ class RunProducts:
     ``weak_information`` (K, 6) per keyframe the eigenvalues of the front end's
     registration information (ascending), where the method has them;
     ``keyframe_update_s`` (K,) the processing time of each keyframe (front end
-    and graph update), for the online mode's latency figures.
+    and graph update), for the online mode's latency figures;
+    ``keyframe_cpu_s`` (≤ K,) per keyframe closed while messages were fed, the
+    CPU time this thread spent on the messages since the previous one closed
+    (the work without a shared machine's waits; the first holds the start-up).
     """
 
     method: str
@@ -64,4 +67,5 @@ class RunProducts:
     weak_information: NDArray[np.float64] | None = None
     runtime_s: float = 0.0
     keyframe_update_s: NDArray[np.float64] | None = None
+    keyframe_cpu_s: NDArray[np.float64] | None = None
     notes: list[str] = field(default_factory=list)

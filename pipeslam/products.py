@@ -8,7 +8,7 @@ deviations and anomalies, and the report stage writes the contract's files.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,7 +45,7 @@ class RunProducts:
 
     ``trajectory`` holds the keyframe (or every) pose with its covariance where
     the method has one; ``points_map`` (N, 3) the fused cloud in the map frame;
-    ``point_sigma_m`` (N,) each point's predicted radial noise (or None);
+    ``point_sigma_m`` (N,) each point's predicted radial noise (float32 from pipeslam, or None);
     ``point_pose_index`` (N,) the trajectory index each point was seen from;
     ``weak_information`` (K, 6) per keyframe the eigenvalues of the front end's
     registration information (ascending), where the method has them;
@@ -61,7 +61,7 @@ class RunProducts:
     sensor: Literal["lidar", "ring", "none"]
     trajectory: Trajectory
     points_map: NDArray[np.float64]
-    point_sigma_m: NDArray[np.float64] | None = None
+    point_sigma_m: NDArray[np.floating[Any]] | None = None
     point_pose_index: NDArray[np.int64] | None = None
     pieces: list[PieceEstimate] = field(default_factory=list)
     weak_information: NDArray[np.float64] | None = None

@@ -32,6 +32,7 @@ def test_keyframe_points_round_trip_within_float32_of_their_range():
     assert points_map.dtype == np.float64 and points_map.shape == truth.shape
     # float32 keeps 2^-24 of the 0.5 m range: < 1e-7 m, far below any wall noise (~1e-4 m)
     assert np.max(np.linalg.norm(points_map - truth, axis=1)) < 1e-7
+    assert point_sigma is not None and point_sigma.dtype == np.float32
     np.testing.assert_allclose(point_sigma, np.concatenate(sigma), rtol=1e-7)
     np.testing.assert_array_equal(pose_index, np.repeat(np.arange(n_kf), [len(p) for p in local]))
     assert all(len(kf.points_base) == 0 and kf.sigma_m is None for kf in slam._keyframes)

@@ -507,10 +507,10 @@ class PipeSlam:
 
     def _place_map(
         self, T_map_base: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.int64]]:
+    ) -> tuple[NDArray[np.float64], NDArray[np.float32] | None, NDArray[np.int64]]:
         """Every keyframe's points in the map frame, ``p_map = T_map_base[k] · p_base``.
 
-        Returns ``points_map`` (N, 3) float64, ``point_sigma_m`` (N,) float64
+        Returns ``points_map`` (N, 3) float64, ``point_sigma_m`` (N,) float32
         (None unless every keyframe has σ) and ``point_pose_index`` (N,), in
         keyframe order.  Each keyframe's compact copy is released once placed,
         so the map is never held twice.
@@ -519,7 +519,7 @@ class PipeSlam:
         ends = np.cumsum(counts)
         points_map = np.empty((int(ends[-1]), 3))
         with_sigma = all(kf.sigma_m is not None for kf in self._keyframes)
-        sigma = np.empty(len(points_map)) if with_sigma else None
+        sigma = np.empty(len(points_map), dtype=np.float32) if with_sigma else None
         for i, kf in enumerate(self._keyframes):
             lo, hi = ends[i] - counts[i], ends[i]
             points_map[lo:hi] = kf.points_base @ T_map_base[i, :3, :3].T + T_map_base[i, :3, 3]

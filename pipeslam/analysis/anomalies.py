@@ -9,7 +9,9 @@ threshold is ``max(region_factor · σ̂, detect_depth_m / 2)``.
 
 Inward components (positive deviation) are classified as
 
-- ``end``: a ring of ≥ 300° at the far end of the data (a pipe end / cap);
+- ``end``: a ring of ≥ 300° at the far end of the data (a pipe end / cap, or
+  the far wall of a manhole), at the end of the surveyed wall or where the
+  component starts, whichever comes first;
 - ``deposit``: at least ``deposit_min_length_m`` long, centred within
   ``deposit_clock_tolerance_deg`` of the invert (180°);
 - ``obstacle``: steep-sided — the largest wall slope through its peak (the
@@ -299,7 +301,9 @@ def detect_wall_anomalies(
         flagged[rows, cols] = True
         length = c["end"] - c["start"]
         if c["width"] >= 300.0 and c["end"] >= data_end - 0.3:
-            kind, s_mid, clock = "end", c["start"], 0.0
+            # where the pipe's wall stops: a cap at the wall's end, or a far wall (a manhole's)
+            # seen across a stretch with no wall, which starts beyond the survey's end
+            kind, s_mid, clock = "end", min(c["start"], data_end), 0.0
         elif rows.min() <= first + edge or rows.max() >= last - edge:
             continue  # the survey's first and last half profile step: sections are extrapolated
         elif (

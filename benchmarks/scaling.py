@@ -118,14 +118,40 @@ def worker(
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
     start = time.perf_counter()
-    stages: dict[str, float | bool | None] = {}
+    stages: dict[str, Any] = {"pipeslam_source": str(Path(pipeslam.__file__).parent)}
+
+    def keyframe_figures(products: Any) -> dict[str, Any]:
+        updates = np.asarray(
+            products.keyframe_update_s if products.keyframe_update_s is not None else [],
+            dtype=float,
+        )
+        cpu_s = getattr(products, "keyframe_cpu_s", None)  # absent in older snapshots
+        cpu = np.asarray(cpu_s if cpu_s is not None else [], dtype=float)
+        return {
+            "keyframes": len(updates),
+            "poses": len(products.trajectory),
+            "distance_m": float(products.trajectory.distance_m),
+            "update_median_ms": float(np.median(updates) * 1e3) if len(updates) else None,
+            "update_p99_ms": float(np.percentile(updates, 99) * 1e3) if len(updates) else None,
+            "update_max_ms": float(updates.max() * 1e3) if len(updates) else None,
+            "update_sum_s": float(updates.sum()),
+            "cpu_median_ms": float(np.median(cpu) * 1e3) if len(cpu) else None,
+            "cpu_p99_ms": float(np.percentile(cpu, 99) * 1e3) if len(cpu) else None,
+            "cpu_max_ms": float(cpu[1:].max() * 1e3) if len(cpu) > 1 else None,  # [0]: start-up
+            "estimate_s": float(products.runtime_s),
+            "points": len(products.points_map),
+        }
+
     try:  # what run_mission does, stage by stage
         config = resolve_config(mission)
         out_dir.mkdir(parents=True, exist_ok=True)
         write_text(out_dir / "config.yaml", config_to_yaml(config))
         products = estimate(mission, config, mode=mode)  # type: ignore[arg-type]
+        stages |= keyframe_figures(products)
         stages["estimate_peak_rss_mib"], t = peak_mib(), time.perf_counter()
-        if not estimate_only:
+        stages["estimate_only"] = estimate_only
+        if not estimate_only:  # a run killed by --timeout keeps the estimate's figures
+            write_json(result, {**stages, "stage": "analysis"})
             analysis = analyze_mission(products, config)
             stages["analysis_s"] = time.perf_counter() - t
             stages["analysis_peak_rss_mib"], t = peak_mib(), time.perf_counter()
@@ -134,34 +160,9 @@ def worker(
     except PipeslamError as err:
         write_json(result, {"error": str(err), **stages})
         raise SystemExit(2) from err
-    updates = np.asarray(
-        products.keyframe_update_s if products.keyframe_update_s is not None else [], dtype=float
-    )
-    cpu_s = getattr(products, "keyframe_cpu_s", None)  # absent in older snapshots
-    cpu = np.asarray(cpu_s if cpu_s is not None else [], dtype=float)
-    if len(cpu):
-        stages["cpu_median_ms"] = float(np.median(cpu) * 1e3)
-        stages["cpu_p99_ms"] = float(np.percentile(cpu, 99) * 1e3)
-        stages["cpu_max_ms"] = float(cpu[1:].max() * 1e3) if len(cpu) > 1 else None
-    stages["estimate_only"] = estimate_only
-    write_json(
-        result,
-        {
-            "keyframes": len(updates),
-            "poses": len(products.trajectory),
-            "distance_m": float(products.trajectory.distance_m),
-            "update_median_ms": float(np.median(updates) * 1e3) if len(updates) else None,
-            "update_p99_ms": float(np.percentile(updates, 99) * 1e3) if len(updates) else None,
-            "update_max_ms": float(updates.max() * 1e3) if len(updates) else None,
-            "update_sum_s": float(updates.sum()),
-            "estimate_s": float(products.runtime_s),
-            "run_s": time.perf_counter() - start,
-            "self_peak_rss_mib": peak_mib(),
-            "points": len(products.points_map),
-            **stages,
-            "pipeslam_source": str(Path(pipeslam.__file__).parent),  # which code ran (PYTHONPATH)
-        },
-    )
+    stages["run_s"] = time.perf_counter() - start
+    stages["self_peak_rss_mib"] = peak_mib()
+    write_json(result, stages)
 
 
 def run_one(
@@ -191,13 +192,26 @@ def plot(rows: list[dict[str, Any]], path: Path, scenario: str) -> None:
         mine = sorted((r for r in rows if r["mode"] == mode), key=lambda r: r["length_m"])
         ok = [r for r in mine if "error" not in r]
         failed = [r for r in mine if "error" in r]
+        timed = [r for r in mine if r.get("update_median_ms") is not None]
+        if timed:  # a run killed in its analysis still has its estimate's keyframe times
+            L = [r["length_m"] for r in timed]
+            for key, style, what in (
+                ("update_median_ms", "o-", "wall median"),
+                ("update_p99_ms", "s--", "wall p99"),
+                ("cpu_median_ms", "^-", "CPU median"),
+                ("cpu_p99_ms", "v:", "CPU p99"),
+            ):
+                if all(r.get(key) is not None for r in timed):
+                    y = [r[key] for r in timed]
+                    ax_t.plot(L, y, style, color=colour, label=f"{mode} {what}")
         if ok:
-            L = [r["length_m"] for r in ok]
-            ax_t.plot(
-                L, [r["update_median_ms"] for r in ok], "o-", color=colour, label=f"{mode} median"
+            ax_m.plot(
+                [r["length_m"] for r in ok],
+                [r["peak_rss_mib"] for r in ok],
+                "o-",
+                color=colour,
+                label=mode,
             )
-            ax_t.plot(L, [r["update_p99_ms"] for r in ok], "s--", color=colour, label=f"{mode} p99")
-            ax_m.plot(L, [r["peak_rss_mib"] for r in ok], "o-", color=colour, label=mode)
         if failed:
             ax_m.plot(
                 [r["length_m"] for r in failed],
@@ -213,7 +227,9 @@ def plot(rows: list[dict[str, Any]], path: Path, scenario: str) -> None:
         ax.set_xlabel("mission length [m]")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
-    ax_t.set_ylabel("per-keyframe update [ms]")
+    ax_t.axhline(100.0, color="grey", lw=0.8, ls="-.")
+    ax_m.axhline(2048.0, color="grey", lw=0.8, ls="-.")
+    ax_t.set_ylabel("per-keyframe update [ms] (wall; CPU of the thread)")
     ax_t.set_yscale("log")
     ax_m.set_ylabel("peak resident memory [MiB]")
     fig.suptitle(f"pipeslam run on scenario {scenario!r} by length (shared 2-core machine)")
@@ -236,7 +252,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
 
     for r in rows:
         load = f"{r['loadavg_before']:.1f} → {r['loadavg_after']:.1f}"
-        if "error" in r:
+        if "error" in r and r.get("keyframes") is None:
             first_paragraph = (
                 r["error"].strip().split("\n\n")[0]
             )  # GTSAM's advice follows a blank line
@@ -247,8 +263,9 @@ def markdown(rows: list[dict[str, Any]]) -> str:
                 f"{r['peak_rss_mib']:.0f} MiB | {load} |"
             )
             continue
+        mode = r["mode"] if "error" not in r else f"{r['mode']} ({r['error']}; peak so far)"
         lines.append(
-            f"| {r['length_m']:g} m | {r['mode']} | {r['keyframes']} | {opt('points', '{:,}')} | "
+            f"| {r['length_m']:g} m | {mode} | {r['keyframes']} | {opt('points', '{:,}')} | "
             f"{r['update_median_ms']:.1f} ms | {r['update_p99_ms']:.1f} ms | "
             f"{opt('cpu_median_ms', '{:.1f} ms')} | {opt('cpu_p99_ms', '{:.1f} ms')} | "
             f"{r['estimate_s']:.0f} s | {opt('analysis_s', '{:.0f} s')} | {r['wall_s']:.0f} s | "

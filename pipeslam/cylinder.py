@@ -129,7 +129,10 @@ def cylinder_residuals(
     p = np.asarray(points, dtype=float)
     d = np.asarray(direction, dtype=float)
     d = d / np.linalg.norm(d)
-    return np.linalg.norm(np.cross(p - np.asarray(point, dtype=float), d), axis=1) - float(radius)
+    v = p - np.asarray(point, dtype=float)
+    along = v @ d  # ‖v × d‖² = ‖v‖² − (v·d)² for a unit d
+    squared = np.einsum("ij,ij->i", v, v) - along * along
+    return np.sqrt(np.maximum(squared, 0.0)) - float(radius)
 
 
 def _cross3(a: FloatArray, b: FloatArray) -> FloatArray:

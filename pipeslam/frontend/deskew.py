@@ -79,26 +79,27 @@ def deskew_to_odom(
     T_k = sample_poses(poses_at, knot_t)
     D = invert(T_k[0]) @ T_k
     motion = np.hstack([rotation_vectors(D[:, :3, :3]), D[:, :3, 3]])  # (K, 6): θ_k, u_k
-    seg = np.clip(np.searchsorted(knot_t, t, side="right") - 1, 0, knots - 2)
-    alpha = ((t - knot_t[seg]) / np.maximum(knot_t[seg + 1] - knot_t[seg], 1))[:, None]
-    step = np.diff(motion, axis=0)
-    at = motion[seg] + alpha * step[seg]  # (N, 6): θ(t), u(t)
-    return transform(T_k[0], _rotate(at[:, :3], points_base) + at[:, 3:])
+    position = (t - t0) * ((knots - 1) / (t1 - t0))  # knots are evenly spaced
+    seg = np.minimum(position.astype(np.int64), knots - 2)
+    alpha = position - seg
+    rows, step = np.ascontiguousarray(motion.T), np.ascontiguousarray(np.diff(motion, axis=0).T)
+    at = rows[:, seg] + alpha * step[:, seg]  # (6, N): θ(t), u(t), as rows
+    moved = _rotate(at[:3], np.ascontiguousarray(points_base.T)) + at[3:]
+    return transform(T_k[0], moved.T)
 
 
-def _rotate(theta: FloatArray, points: FloatArray) -> FloatArray:
-    """``Exp(θ_i) p_i`` for rotation vectors (N, 3) and points (N, 3), by Rodrigues' formula.
+def _rotate(t: FloatArray, q: FloatArray) -> FloatArray:
+    """``Exp(θ_i) p_i`` for rotation vectors and points given as rows (3, N), by Rodrigues' formula.
 
     ``a = sin|θ|/|θ|`` and ``b = (1 − cos|θ|)/|θ|² = ½ (sin(|θ|/2)/(|θ|/2))²``
-    through ``np.sinc`` (exact at ``θ = 0``); the work is done on (3, N) rows.
+    through ``np.sinc`` (exact at ``θ = 0``); rows (3, N) keep every pass contiguous.
     """
-    t, q = np.ascontiguousarray(theta.T), np.ascontiguousarray(points.T)
     angle = np.sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2])
     a = np.sinc(angle / np.pi)
     b = 0.5 * np.sinc(angle / (2.0 * np.pi)) ** 2
     c = np.array([t[1] * q[2] - t[2] * q[1], t[2] * q[0] - t[0] * q[2], t[0] * q[1] - t[1] * q[0]])
     cc = np.array([t[1] * c[2] - t[2] * c[1], t[2] * c[0] - t[0] * c[2], t[0] * c[1] - t[1] * c[0]])
-    return np.ascontiguousarray((q + a * c + b * cc).T)
+    return q + a * c + b * cc
 
 
 def deskew_to_base(

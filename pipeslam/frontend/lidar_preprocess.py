@@ -65,15 +65,17 @@ def tag_mask(tag: NDArray | None, keep_tags: tuple[int, ...], n: int) -> NDArray
     """True where the Livox spatial-confidence bits (``tag & 3``) are in ``keep_tags`` (all True without tags)."""
     if tag is None:
         return np.ones(n, dtype=bool)
-    return np.isin(np.asarray(tag, dtype=np.uint8) & 0b11, np.asarray(keep_tags, dtype=np.uint8))
+    keep = np.zeros(4, dtype=bool)
+    keep[[t for t in keep_tags if 0 <= t <= 3]] = True
+    return keep[np.asarray(tag, dtype=np.uint8) & 0b11]
 
 
 def range_mask(
     points_lidar: FloatArray, min_range_m: float, max_range_m: float
 ) -> NDArray[np.bool_]:
     """True where ``min_range_m <= |p| <= max_range_m`` for points (N, 3) in the sensor frame."""
-    r = np.linalg.norm(points_lidar, axis=1)
-    return (r >= min_range_m) & (r <= max_range_m)
+    r2 = np.einsum("ij,ij->i", points_lidar, points_lidar)
+    return (r2 >= min_range_m**2) & (r2 <= max_range_m**2)
 
 
 def statistical_outlier_mask(

@@ -151,8 +151,8 @@ def _opening_deg(s: FloatArray, clock: FloatArray, row_m: float, bin_deg: float 
     n_bins = round(360.0 / bin_deg)
     rows = np.floor((s - s.min()) / row_m).astype(int)
     cols = (np.degrees(clock) % 360.0 / bin_deg).astype(int) % n_bins
-    grid = np.zeros((rows.max() + 1, n_bins))
-    np.add.at(grid, (rows, cols), 1.0)
+    n_rows = int(rows.max()) + 1
+    grid = np.bincount(rows * n_bins + cols, minlength=n_rows * n_bins).reshape(n_rows, n_bins)
     mean = grid.mean(axis=1)
     dense = mean >= 5.0
     hole = np.array([_longest_run(r < 0.2 * m) for r, m in zip(grid, mean, strict=True)]) * bin_deg

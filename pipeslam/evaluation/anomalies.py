@@ -9,6 +9,12 @@ one-to-one matches with the least total ``|Δchainage|``.
 
 True anomalies of kind ``end`` (where the pipe ends) are reported apart and
 kept out of recall, unless the run reports ends itself.
+
+How much of a chainage error is the trajectory's: :func:`trajectory_chainage_shift`
+gives, per time-paired pose, the chainage of the estimated base position minus
+that of the true one, both measured along the *true* centreline (the map frames
+coincide); :func:`attribute_to_trajectory` interpolates that shift at each
+matched anomaly's true chainage and leaves the residual, the analysis's own error.
 """
 
 from __future__ import annotations
@@ -17,9 +23,20 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linear_sum_assignment
+from scipy.spatial import cKDTree
 
-__all__ = ["circular_difference_deg", "match_anomalies"]
+from pipeslam.errors import InputError
+from pipeslam.evaluation.association import associate
+from pipeslam.types import Trajectory
+
+__all__ = [
+    "attribute_to_trajectory",
+    "circular_difference_deg",
+    "match_anomalies",
+    "trajectory_chainage_shift",
+]
 
 END_KIND = "end"
 
@@ -133,3 +150,80 @@ def _pair(rep: Mapping[str, Any], tru: Mapping[str, Any]) -> dict[str, Any]:
         "depth_error_m": _finite_or_none(_value(rep, "depth_m") - _value(tru, "depth_m")),
         "length_error_m": _finite_or_none(_value(rep, "length_m") - _value(tru, "length_m")),
     }
+
+
+def _chainage_on(
+    line_xyz: NDArray[np.float64], line_s: NDArray[np.float64], p: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Chainage (K,) of points (K, 3) on a polyline: nearest vertex plus the offset along its segment direction."""
+    j = cKDTree(line_xyz).query(p)[1]
+    a, b = np.clip(j - 1, 0, len(line_xyz) - 1), np.clip(j + 1, 0, len(line_xyz) - 1)
+    t = line_xyz[b] - line_xyz[a]
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    return line_s[j] + np.einsum("ij,ij->i", p - line_xyz[j], t)
+
+
+def trajectory_chainage_shift(
+    est: Trajectory,
+    truth: Trajectory,
+    centerline_xyz: ArrayLike,
+    centerline_chainage_m: ArrayLike,
+    max_dt_s: float = 0.01,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Along-track error of the estimated trajectory as a chainage shift.
+
+    Parameters
+    ----------
+    est, truth
+        ``T_map_base`` poses (same map frame), paired by time (:func:`associate`).
+    centerline_xyz, centerline_chainage_m
+        The true pipe axis in the map frame (M, 3) and its chainage (M,), as
+        truth.json's ``centerline`` gives them.
+    max_dt_s
+        Largest stamp difference of a pair, s.
+
+    Returns
+    -------
+    s_true, shift
+        (K,) the true base's chainage at each pair, sorted, and
+        ``s(est position) − s(true position)`` (m) there.
+
+    Raises
+    ------
+    InputError
+        When the centreline is not (M ≥ 2, 3) with M chainages, or no poses pair.
+    """
+    xyz = np.asarray(centerline_xyz, dtype=float)
+    s_line = np.asarray(centerline_chainage_m, dtype=float)
+    if xyz.ndim != 2 or xyz.shape[1] != 3 or len(xyz) < 2 or s_line.shape != (len(xyz),):
+        raise InputError(
+            f"centerline: expected xyz (M>=2, 3) and chainage_m (M,), got {xyz.shape} and {s_line.shape}"
+        )
+    pairs = associate(est, truth, max_dt_s=max_dt_s)
+    p_est = est.T_map_base[pairs.idx_est, :3, 3]
+    p_true = truth.T_map_base[pairs.idx_truth, :3, 3]
+    s_true = _chainage_on(xyz, s_line, p_true)
+    shift = _chainage_on(xyz, s_line, p_est) - s_true
+    order = np.argsort(s_true)
+    return s_true[order], shift[order]
+
+
+def attribute_to_trajectory(
+    matches: Sequence[Mapping[str, Any]], s_true: ArrayLike, shift: ArrayLike
+) -> list[dict[str, Any]]:
+    """Each match of :func:`match_anomalies` with ``trajectory_shift_m`` (the shift at its true
+    chainage, linear between poses, held beyond them) and ``residual_chainage_error_m`` =
+    ``chainage_error_m − trajectory_shift_m`` (what the analysis itself got wrong)."""
+    s = np.asarray(s_true, dtype=float)
+    d = np.asarray(shift, dtype=float)
+    out = []
+    for m in matches:
+        at = float(np.interp(_value(m, "true_chainage_m"), s, d))
+        out.append(
+            {
+                **m,
+                "trajectory_shift_m": at,
+                "residual_chainage_error_m": _value(m, "chainage_error_m") - at,
+            }
+        )
+    return out

@@ -14,6 +14,20 @@ middle:
 Streaming: encoder samples are integrated once the IMU has reached their
 time, so :meth:`DeadReckoning.poses_at` answers for any time up to
 :attr:`DeadReckoning.ready_until_ns`.
+
+Cost: ``add_imu`` and ``add_encoder`` only check and queue a sample (a few
+Python operations); the rotation conversions, the gyro integration and the
+positions are computed in one numpy pass over everything queued when a query
+needs them (``poses_at``, ``up_in_base``, ``trajectory``), or every
+``_CHUNK`` samples so the queue stays short.  The results are those of
+integrating sample by sample: the same sums in the same order.
+
+Memory: every accepted IMU sample keeps its time and ``q_world_base``
+(40 bytes), every encoder sample its time, distance and position (40 bytes):
+about 45 MB for an hour at 200 Hz IMU and 100 Hz encoder.  The whole history
+is kept because the baselines (two-step, odometry map, ``trajectory``) query
+every past time once the mission has been read; :class:`PipeSlam` itself only
+asks for the pending scan or keyframe.
 """
 
 from __future__ import annotations
@@ -37,6 +51,12 @@ from pipeslam.types import EncoderSample, ImuSample, Trajectory
 __all__ = ["DeadReckoning", "gravity_aligned_rotation", "nlerp_quaternions"]
 
 log = logging.getLogger(__name__)
+
+_CHUNK = 4096  # queued samples converted at once at the latest (bounds the queue's memory)
+
+# a queued IMU sample: (t_ns, q_world_imu xyzw, ω_imu, f_imu that starts the gyro), None where absent
+_Vec = NDArray[np.float64] | None
+_RawImu = tuple[int, _Vec, _Vec, _Vec]
 
 
 def gravity_aligned_rotation(specific_force: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -75,11 +95,19 @@ class DeadReckoning:
 
     def __init__(self, T_base_imu: NDArray[np.float64]):
         self._R_imu_base = np.asarray(T_base_imu, dtype=float)[:3, :3].T
+        # IMU: accepted samples, converted (times, q_world_base) and still queued
         self._imu_t = GrowingArray((), np.int64)
         self._imu_q_world_base = GrowingArray((4,))
-        self._gyro_R: NDArray[np.float64] | None = None  # integrated R_world_base when no orientation
+        self._imu_queue: list[_RawImu] = []
+        self._imu_last_ns: int | None = None
+        self._gyro_started = False
+        # without orientation: the integrated R_world_base and the last gyro sample's (t_ns, ω_base)
+        self._gyro_R: NDArray[np.float64] | None = None
         self._last_gyro: tuple[int, NDArray[np.float64]] | None = None
+        # encoder: waiting for the IMU, accepted (times, distances), integrated (positions)
         self._pending: deque[EncoderSample] = deque()
+        self._enc_queue: list[tuple[int, float]] = []
+        self._enc_last_ns: int | None = None
         self._enc_t = GrowingArray((), np.int64)
         self._enc_d = GrowingArray(())
         self._pos = GrowingArray((3,))
@@ -89,19 +117,29 @@ class DeadReckoning:
 
     # --- input -------------------------------------------------------------
     def add_imu(self, sample: ImuSample) -> None:
-        """Take one IMU sample (orientation preferred, gyro + accelerometer otherwise)."""
-        if len(self._imu_t) and sample.t_ns <= self._imu_t.view[-1]:
+        """Take one IMU sample (orientation preferred, gyro + accelerometer otherwise).
+
+        A sample not later than the last accepted one is ignored, and so is a
+        gyro-only sample before the first one with an accelerometer reading.
+        """
+        t_ns = sample.t_ns
+        if self._imu_last_ns is not None and t_ns <= self._imu_last_ns:
             return
         if sample.orientation_xyzw is not None:
-            R_world_base = matrix_from_quaternion(sample.orientation_xyzw) @ self._R_imu_base
+            self._imu_queue.append((t_ns, sample.orientation_xyzw, None, None))
         elif sample.angular_velocity is not None:
-            R_world_base = self._integrate_gyro(sample)
-            if R_world_base is None:
-                return
+            start = None
+            if not self._gyro_started:
+                if sample.linear_acceleration is None:
+                    return
+                self._gyro_started = True
+                start = sample.linear_acceleration
+            self._imu_queue.append((t_ns, None, sample.angular_velocity, start))
         else:
             return
-        self._imu_t.append(sample.t_ns)
-        self._imu_q_world_base.append(quaternion_from_matrix(R_world_base))
+        self._imu_last_ns = t_ns
+        if len(self._imu_queue) >= _CHUNK:
+            self._convert_imu()
         self._drain()
 
     def add_encoder(self, sample: EncoderSample) -> None:
@@ -114,55 +152,116 @@ class DeadReckoning:
         self._imu_done = True
         self._drain()
 
-    def _integrate_gyro(self, sample: ImuSample) -> NDArray[np.float64] | None:
-        omega_base = self._R_imu_base.T @ np.asarray(sample.angular_velocity, dtype=float)
-        if self._gyro_R is None:
-            if sample.linear_acceleration is None:
-                return None
-            f_base = self._R_imu_base.T @ np.asarray(sample.linear_acceleration, dtype=float)
-            self._gyro_R = gravity_aligned_rotation(f_base)
-        elif self._last_gyro is not None:
-            t_prev, w_prev = self._last_gyro
-            dt = (sample.t_ns - t_prev) * 1e-9
-            self._gyro_R = self._gyro_R @ so3_exp(0.5 * (w_prev + omega_base) * dt)
-        self._last_gyro = (sample.t_ns, omega_base)
-        return self._gyro_R
-
-    # --- integration --------------------------------------------------------
-    def _drain(self) -> None:
-        while self._pending:
-            sample = self._pending[0]
-            if not self._imu_done and (not len(self._imu_t) or self._imu_t.view[-1] < sample.t_ns):
-                return
-            self._pending.popleft()
-            self._integrate(sample)
-
-    def _integrate(self, sample: EncoderSample) -> None:
-        if len(self._enc_t) and sample.t_ns <= self._enc_t.view[-1]:
-            self.skipped_encoder += 1
+    # --- batched conversion --------------------------------------------------
+    def _convert_imu(self) -> None:
+        """Queued IMU samples → ``q_world_base`` rows (orientation samples and gyro samples apart)."""
+        queue, self._imu_queue = self._imu_queue, []
+        if not queue:
             return
-        if self._R_map_world is None:
-            R_world_base = self._orientation_world(np.array([sample.t_ns]))[0]
+        has_q = np.array([s[1] is not None for s in queue])
+        q = np.empty((len(queue), 4))
+        if has_q.any():
+            q_world_imu = np.array([s[1] for s in queue if s[1] is not None], dtype=float)
+            R_world_base = matrix_from_quaternion(q_world_imu) @ self._R_imu_base
+            q[has_q] = quaternion_from_matrix(R_world_base)
+        if not has_q.all():
+            gyro = [s for s in queue if s[1] is None]
+            q[~has_q] = quaternion_from_matrix(self._integrate_gyro(gyro))
+        self._imu_t.extend(np.array([s[0] for s in queue], dtype=np.int64))
+        self._imu_q_world_base.extend(q)
+
+    def _integrate_gyro(self, queue: list[_RawImu]) -> NDArray[np.float64]:
+        """``R_world_base`` (M, 3, 3) after each gyro sample, trapezoidal in the rates.
+
+        ``R_k = R_{k−1} · exp(½(ω_{k−1} + ω_k) Δt_k)`` with ω in the base frame (rad/s), Δt in s.
+
+        The first sample of the mission starts from the accelerometer's gravity
+        direction with yaw 0 (:func:`gravity_aligned_rotation`).
+        """
+        t = np.array([s[0] for s in queue], dtype=np.int64)
+        # rows ω_base = R_base_imu ω_imu
+        omega = np.array([s[2] for s in queue], dtype=float) @ self._R_imu_base
+        out = np.empty((len(queue), 3, 3))
+        first = 0
+        if self._gyro_R is None:
+            f_base = self._R_imu_base.T @ np.asarray(queue[0][3], dtype=float)
+            self._gyro_R = gravity_aligned_rotation(f_base)
+            out[0] = self._gyro_R
+            first = 1
+        else:
+            assert self._last_gyro is not None  # set with the first gyro rotation
+            t = np.concatenate([[self._last_gyro[0]], t])
+            omega = np.vstack([self._last_gyro[1], omega])
+        dt = np.diff(t) * 1e-9
+        steps = so3_exp(0.5 * (omega[:-1] + omega[1:]) * dt[:, None]).reshape(-1, 3, 3)
+        R = self._gyro_R
+        for k, step in enumerate(steps, start=first):  # a running product: sequential by nature
+            R = R @ step
+            out[k] = R
+        self._gyro_R = R
+        self._last_gyro = (int(t[-1]), omega[-1])
+        return out
+
+    def _drain(self) -> None:
+        """Accept the waiting encoder samples the IMU has reached (all of them once it is done)."""
+        pending = self._pending
+        while pending:
+            sample = pending[0]
+            imu_behind = self._imu_last_ns is None or self._imu_last_ns < sample.t_ns
+            if imu_behind and not self._imu_done:
+                return
+            pending.popleft()
+            if self._enc_last_ns is not None and sample.t_ns <= self._enc_last_ns:
+                self.skipped_encoder += 1
+                continue
+            self._enc_last_ns = sample.t_ns
+            self._enc_queue.append((sample.t_ns, sample.distance_m))
+            if len(self._enc_queue) >= _CHUNK:
+                self._convert_encoder()
+
+    def _convert_encoder(self) -> None:
+        """Queued accepted encoder samples → the time and distance arrays."""
+        if self._enc_queue:
+            self._enc_t.extend(np.array([s[0] for s in self._enc_queue], dtype=np.int64))
+            self._enc_d.extend(np.array([s[1] for s in self._enc_queue], dtype=float))
+            self._enc_queue = []
+
+    def _integrate(self) -> None:
+        """Positions of every accepted encoder sample not integrated yet, in one pass.
+
+        ``p_k = p_{k−1} + (d_k − d_{k−1}) · R_map_base(t_mid) e_x`` with
+        ``t_mid = ⌊(t_{k−1} + t_k)/2⌋``, summed in order (``cumsum``); the
+        first sample is the origin and fixes ``R_map_world`` (its yaw removed).
+        """
+        self._convert_imu()
+        self._convert_encoder()
+        start, n = len(self._pos), len(self._enc_t)
+        if start == n:
+            return
+        t, d = self._enc_t.view, self._enc_d.view
+        if start == 0:
+            R_world_base = self._orientation_world(t[:1])[0]
             yaw0 = np.arctan2(R_world_base[1, 0], R_world_base[0, 0])
             c, s = np.cos(-yaw0), np.sin(-yaw0)
             self._R_map_world = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-            position = np.zeros(3)
-        else:
-            t_prev = int(self._enc_t.view[-1])
-            t_mid = np.array([(t_prev + sample.t_ns) // 2])
-            x_axis = self._orientation_map(t_mid)[0][:, 0]
-            position = self._pos.view[-1] + (sample.distance_m - self._enc_d.view[-1]) * x_axis
-        self._enc_t.append(sample.t_ns)
-        self._enc_d.append(sample.distance_m)
-        self._pos.append(position)
+            self._pos.append(np.zeros(3))
+            start = 1
+            if n == 1:
+                return
+        t_prev = t[start - 1 : n - 1]
+        t_mid = t_prev + (t[start:n] - t_prev) // 2  # = ⌊(t_prev + t)/2⌋ without int64 overflow
+        x_axis = self._orientation_map(t_mid)[:, :, 0]
+        steps = (d[start:n] - d[start - 1 : n - 1])[:, None] * x_axis
+        self._pos.extend(np.cumsum(np.vstack([self._pos.view[-1:], steps]), axis=0)[1:])
 
     # --- queries ------------------------------------------------------------
     @property
     def ready_until_ns(self) -> int | None:
         """The latest time :meth:`poses_at` can answer without extrapolating."""
-        return int(self._enc_t.view[-1]) if len(self._enc_t) else None
+        return self._enc_last_ns
 
     def _orientation_world(self, t_ns: NDArray[np.int64]) -> NDArray[np.float64]:
+        """``R_world_base`` (K, 3, 3): nlerp between the converted IMU samples around each time."""
         times = self._imu_t.view
         quats = self._imu_q_world_base.view
         if not len(times):
@@ -186,8 +285,9 @@ class DeadReckoning:
         constant outside them); orientations come from the IMU at each time.
         """
         t_ns = np.atleast_1d(np.asarray(t_ns, dtype=np.int64))
-        if not len(self._enc_t):
+        if self._enc_last_ns is None:
             raise EstimationError("dead reckoning has no encoder sample yet")
+        self._integrate()
         times = self._enc_t.view
         pos = self._pos.view
         positions = np.column_stack([np.interp(t_ns, times, pos[:, i]) for i in range(3)])
@@ -195,24 +295,27 @@ class DeadReckoning:
 
     def distance_at(self, t_ns: NDArray[np.int64]) -> NDArray[np.float64]:
         """Encoder distance (m, cumulative as the encoder reports it) at the given times."""
-        if not len(self._enc_t):
+        if self._enc_last_ns is None:
             raise EstimationError("dead reckoning has no encoder sample yet")
+        self._convert_encoder()
         return np.interp(np.atleast_1d(t_ns), self._enc_t.view, self._enc_d.view)
 
     def up_in_base(self, t_ns: int) -> NDArray[np.float64] | None:
         """Gravity's "up" in the base frame at ``t_ns`` from the IMU, or None without IMU."""
-        if not len(self._imu_t):
+        if self._imu_last_ns is None:
             return None
+        self._convert_imu()
         return self._orientation_world(np.array([t_ns]))[0].T @ np.array([0.0, 0.0, 1.0])
 
     @property
     def has_imu(self) -> bool:
-        return len(self._imu_t) > 0
+        return self._imu_last_ns is not None
 
     def trajectory(self) -> Trajectory:
         """The dead-reckoned poses at every integrated encoder sample."""
         self.finish_imu()
-        t = self._enc_t.view.copy()
-        if not len(t):
+        if self._enc_last_ns is None:
             raise EstimationError("no encoder sample could be integrated")
+        self._convert_encoder()
+        t = self._enc_t.view.copy()
         return Trajectory(t_ns=t, T_map_base=self.poses_at(t))

@@ -16,13 +16,20 @@ from pipeslam.geometry import (
 from pipeslam.types import EncoderSample, ImuSample
 
 
-def _circle_mission(radius: float, speed: float, yaw_offset: float, T_base_imu: np.ndarray, rate_hz: float = 200.0):
+def _circle_mission(
+    radius: float, speed: float, yaw_offset: float, T_base_imu: np.ndarray, rate_hz: float = 200.0
+):
     """A robot driving a horizontal circle (counter-clockwise) from the origin."""
     t = np.arange(0.0, 10.0, 1.0 / rate_hz)
     yaw = speed * t / radius
-    R_world_base = matrix_from_rpy(np.column_stack([np.zeros_like(t), np.zeros_like(t), yaw + yaw_offset]))
+    R_world_base = matrix_from_rpy(
+        np.column_stack([np.zeros_like(t), np.zeros_like(t), yaw + yaw_offset])
+    )
     R_world_imu = R_world_base @ T_base_imu[:3, :3]
-    imu = [ImuSample(int(ti * 1e9) + 5, quaternion_from_matrix(R), None, None) for ti, R in zip(t, R_world_imu, strict=True)]
+    imu = [
+        ImuSample(int(ti * 1e9) + 5, quaternion_from_matrix(R), None, None)
+        for ti, R in zip(t, R_world_imu, strict=True)
+    ]
     enc = [EncoderSample(int(ti * 1e9), speed * ti) for ti in t]
     truth_xy = np.column_stack([radius * np.sin(yaw), radius * (1 - np.cos(yaw))])
     return t, imu, enc, truth_xy, yaw
@@ -41,7 +48,9 @@ def test_circle_in_the_map_frame_with_yaw_removed_and_imu_extrinsic() -> None:
     # midpoint integration of a circle: error ~ (v dt)^2 / R per step, tiny here
     np.testing.assert_allclose(traj.positions[:, :2], truth_xy, atol=2e-4)
     np.testing.assert_allclose(traj.positions[:, 2], 0.0, atol=1e-9)
-    np.testing.assert_allclose(rpy_from_matrix(traj.T_map_base[-1, :3, :3])[2], np.angle(np.exp(1j * yaw[-1])), atol=1e-4)
+    np.testing.assert_allclose(
+        rpy_from_matrix(traj.T_map_base[-1, :3, :3])[2], np.angle(np.exp(1j * yaw[-1])), atol=1e-4
+    )
 
 
 def test_poses_at_interpolates_between_encoder_samples() -> None:
@@ -84,3 +93,51 @@ def test_gyro_only_imu_starts_from_gravity() -> None:
 def test_no_encoder_is_an_estimation_error() -> None:
     with pytest.raises(EstimationError, match="no encoder sample"):
         DeadReckoning(np.eye(4)).trajectory()
+
+
+def test_gyro_integration_across_conversion_batches_matches_constant_rate() -> None:
+    """Constant yaw rate: trapezoidal integration is exact, whatever the batches it is converted in."""
+    rate, dt_ns, n = 0.05, 5_000_000, 9001  # 45 s at 200 Hz: more samples than one conversion batch
+    f = np.array([0.0, 0.0, 9.81])
+    dr = DeadReckoning(np.eye(4))
+    for k in range(n):
+        dr.add_imu(ImuSample(k * dt_ns, None, np.array([0.0, 0.0, rate]), f))
+        if k % 1000 == 0:
+            dr.add_encoder(EncoderSample(k * dt_ns, 0.0))
+            assert dr.up_in_base(k * dt_ns) == pytest.approx([0.0, 0.0, 1.0], abs=1e-12)
+    T = dr.trajectory().T_map_base
+    yaw = np.unwrap(np.arctan2(T[:, 1, 0], T[:, 0, 0]))
+    np.testing.assert_allclose(yaw, rate * np.arange(len(T)) * 1000 * dt_ns * 1e-9, atol=1e-10)
+
+
+def _mixed_stream(seed: int) -> list[ImuSample | EncoderSample]:
+    """Orientation and gyro-only IMU samples mixed, duplicate times, a backwards encoder time."""
+    rng = np.random.default_rng(seed)
+    out: list[ImuSample | EncoderSample] = []
+    f = np.array([0.3, -0.2, 9.8])
+    for k in range(3000):
+        t = k * 5_000_000 + int(rng.integers(0, 3))
+        if k % 2 == 0:
+            q = quaternion_from_matrix(matrix_from_rpy(0.01 * k * np.array([0.1, 0.2, 0.3])))
+            gyro_only = (k // 500) % 2 == 1
+            out.append(ImuSample(t, None if gyro_only else q, rng.normal(0, 0.1, 3), f))
+        else:
+            out.append(EncoderSample(t - 12_000_000 * (k % 97 == 1), 0.001 * k))
+    return out
+
+
+def test_results_do_not_depend_on_when_queries_come() -> None:
+    """Queries after every message (small batches) and only at the end (large ones) give the same poses."""
+    T_base_imu = transform_from_xyz_rpy_deg([0.0, 0.0, 0.0], [10.0, -20.0, 30.0])
+    stream = _mixed_stream(3)
+    eager, lazy = DeadReckoning(T_base_imu), DeadReckoning(T_base_imu)
+    for s in stream:
+        for dr in (eager, lazy):
+            (dr.add_imu if isinstance(s, ImuSample) else dr.add_encoder)(s)  # type: ignore[arg-type]
+        if eager.ready_until_ns is not None:
+            eager.poses_at(np.array([eager.ready_until_ns]))
+        assert eager.ready_until_ns == lazy.ready_until_ns
+    a, b = eager.trajectory(), lazy.trajectory()
+    np.testing.assert_array_equal(a.t_ns, b.t_ns)
+    np.testing.assert_allclose(a.T_map_base, b.T_map_base, rtol=0, atol=1e-12)
+    assert eager.skipped_encoder == lazy.skipped_encoder > 0

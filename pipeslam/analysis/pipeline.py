@@ -11,10 +11,11 @@ The recipe:
    ``reference_iterations`` times (the reference is the running median of the
    sections over ``reference_slices``; after the first, unmasked pass each
    slice keeps its own centre) (:mod:`~pipeslam.analysis.deviation`,
-   :mod:`~pipeslam.analysis.anomalies`);
+   :mod:`~pipeslam.analysis.anomalies`); bends are found on each traced
+   axis first: the wall inside a bend is neither reported nor masked;
 4. joint gaps on fine rings (:mod:`~pipeslam.analysis.joints`; none inside
-   a junction's opening, whose branch also steps outward all round), bends
-   from the centreline (:mod:`~pipeslam.analysis.bends`); an open
+   a junction's opening, whose branch also steps outward all round, nor in
+   a bend), bends from the centreline (:mod:`~pipeslam.analysis.bends`); an open
    end where the far limit of view stops advancing with the robot (needs
    ``point_pose_index``; :func:`~pipeslam.analysis.ends.open_end`);
 5. the profile, segments, mission diameter and RMSE

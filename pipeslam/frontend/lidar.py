@@ -10,9 +10,14 @@ The recipe for each scan (``LidarFrontend.add_scan``):
 and for each keyframe that closes:
 
 4. voxelise in the base frame at the keyframe time (centroids for the
-   keyframe's points, one random measured point per voxel for registration)
-   and drop statistical outliers among the voxels (``sor_voxel_m`` > 0 judges
-   coarser voxels instead: faster, but it kept outliers that cost NEES on lab),
+   keyframe's points, one random measured point per voxel for registration,
+   whose range and ray predict the voxel's noise; one sort,
+   :func:`~pipeslam.frontend.lidar_preprocess.voxel_reduce`) and drop
+   statistical outliers among the voxels, judged only where an outlier can
+   be: single-return voxels alone in a ``sor_cell_m`` cube
+   (:func:`~pipeslam.frontend.lidar_preprocess.isolated_outlier_mask`;
+   ``sor_voxel_m`` > 0 judges coarser voxels instead: faster, but it kept
+   outliers that cost NEES on lab),
 5. fit the local pipe (on at most ``fit_max_points``) and label the points
    (wall, off-axis surface, debris, beyond the end); predict each point's
    radial noise from its range and incidence on the fitted wall,
@@ -37,19 +42,24 @@ and for each keyframe that closes:
 ``T_base_lidar`` is ``config.lidar.extrinsic.T_base_sensor``.
 
 Performance (``benchmarks/frontend_lidar.py --scans 150``: lab seed 1, 2 %
-travel over-count, 14 keyframes of about 10 frames / 77k raw points; CPU
-time, and in units of the benchmark's fixed baseline workload timed in the
-same process, since the machine is shared).  Previous version: 740 ms per
-second of data (12.2 baselines): outlier removal on every raw scan 157 ms
-per keyframe, ICP with PCA normals re-estimated over the whole map at every
-keyframe 426, local fit 58.  Now: 236 ms per second of data (3.9 baselines,
-3.1× faster): outlier removal once on the voxelised keyframe 49, ICP 46 (a
-few thousand thinned wall points matched point-to-cylinder; map normals
-computed once per keyframe), local fit on 5000 points 22, deskew 23,
-voxelising 15, and about 80 ms of aggregation, voxel draws and map upkeep.
-That is about 4 times faster than real time on this shared 2-core machine,
-not the 20 times issue 7 asks for: what is left is numpy work over every
-raw point and the k-nearest-neighbour statistics.
+travel over-count, 14 keyframes of about 10 frames / 77k raw points, 17k
+voxels; CPU time, and in units of the benchmark's fixed baseline workload
+timed in the same process, since the machine is shared and was loaded 4-6x
+during these runs).  Two versions ago: 740 ms per second of data (12.2
+baselines).  Previous version: 206 ms (3.35 baselines per second of data):
+outlier removal 48 ms per keyframe, ICP 41, local fit 21, deskew 17 (with
+the prediction), voxelising 17, and about 60 ms of point transforms that
+OpenBLAS split over threads (``p @ R.T`` on 76k points: 25 ms of CPU instead
+of 3 on this busy machine), voxel draws, rays and map upkeep.  Now: 74 ms
+(1.18 baselines, 2.8x faster): local fit 19 (fit_cylinder on 5000 points,
+3-4 gate rounds), ICP 12 (stops at a 0.1 chi-square step, 3-6 iterations
+instead of up to 30), deskew 7 (interpolated rotation vectors, no per-point
+matrices), outlier removal 7 (the statistic on ~1.3k isolated single
+returns and a 1000-point sample instead of all 20k voxels), voxelising 6
+(one sort), preprocess 4, about 20 of map normals, wall thinning, map
+upkeep, noise prediction and labels.  Point transforms go through
+:mod:`pipeslam.frontend.lidar_points` (numpy's einsum above 10k rows).
+Still 2.5x short of the 30 ms per second of data that 20x real time needs.
 """
 
 from __future__ import annotations
@@ -257,18 +267,19 @@ class LidarFrontend:
         T_pred = invert(self._last.T_odom_base) @ keyframe.T_odom_base
         T_prev_curr = T_pred
         local = self._local_map
-        known = np.any(local.normals != 0.0, axis=1)
+        map_normals, map_cylinder = local.normals, local.cylinder_index
+        known = np.any(map_normals != 0.0, axis=1)
         try:
             keyframe.registration = register(
                 points,
                 local.points[known],
                 T_pred,
-                normals_target=local.normals[known],
-                cylinder_index=local.cylinder_index[known],
+                normals_target=map_normals[known],
+                cylinder_index=map_cylinder[known],
                 cylinders=local.cylinders,
                 cylinder_covariances=local.cylinder_covariances,
                 labels_source=(~on_wall).astype(int),
-                labels_target=(local.cylinder_index[known] < 0).astype(int),
+                labels_target=(map_cylinder[known] < 0).astype(int),
                 max_correspondence_m=cfg.max_correspondence_m,
                 robust_kernel_m=self._kernel_m,
                 max_iterations=cfg.max_iterations,

@@ -116,8 +116,15 @@ def _residual_sums(
     return e2, n, m
 
 
+_GRID_FIELDS = ("deviation_m", "smoothed_m", "sharp_m", "support", "count")
+
+
 class _Stitch:
-    """Accumulates the kept parts of each window into one :class:`PipeAnalysis`."""
+    """Accumulates the kept (core) parts of each window into one :class:`PipeAnalysis`.
+
+    Only the cores' slices, stations and grid rows are copied out of each
+    window's analysis, so what is kept grows with the cores, not the windows.
+    """
 
     def __init__(self, n_points: int, n_windows: int):
         self.chainage = np.full(n_points, np.nan, dtype=np.float32)
@@ -127,9 +134,10 @@ class _Stitch:
         self.deviation = np.full(n_points, np.nan, dtype=np.float32)
         self.weights = np.zeros(n_points, dtype=np.float32)
         self.anomalous = np.zeros(n_points, dtype=bool)
-        self.slices: list[tuple[NDArray[np.bool_], float, SliceSections, Profile]] = []
-        self.stations: list[tuple[NDArray[np.bool_], float, Centerline]] = []
-        self.grids: list[tuple[float, float, float, WallGrid]] = []
+        self.slices: list[dict[str, NDArray[Any]]] = []
+        self.stations: list[dict[str, NDArray[Any]]] = []
+        self.grids: list[dict[str, Any]] = []
+        self.step_m = self.step_grid = self.clock_step_deg = float("nan")
         self.anomalies: list[Any] = []
         self.segments: list[Segment] = []
         self.residuals = [0.0, 0, 0]
@@ -153,17 +161,50 @@ class _Stitch:
         self.deviation[rows] = a.deviation_m[keep]
         self.weights[rows] = a.sections.fit.weights[keep]
         self.anomalous[rows] = a.anomalous[keep]
-        s_slice = a.sections.chainage_m + off
-        self.slices.append(((s_slice >= lo) & (s_slice < hi), off, a.sections, a.profile))
-        s_station = a.centerline.chainage_m + off
-        in_core = (s_station >= lo) & (s_station < hi)
+        sec, fit, prof = a.sections, a.sections.fit, a.profile
+        m = (sec.chainage_m + off >= lo) & (sec.chainage_m + off < hi)
+        self.step_m = sec.step_m
+        self.slices.append(
+            {
+                "chainage_m": sec.chainage_m[m] + off,
+                "coeffs": fit.coeffs[m],
+                "cov": fit.cov[m],
+                "scale": fit.scale[m],
+                "count": fit.count[m],
+                "reference": sec.reference[m],
+                **{
+                    f"profile.{f.name}": getattr(prof, f.name)[m]
+                    for f in dataclasses.fields(Profile)
+                    if f.name != "chainage_m"
+                },
+            }
+        )
+        cl = a.centerline
+        in_core = (cl.chainage_m + off >= lo) & (cl.chainage_m + off < hi)
         if in_core.any():  # station indices into the stitched centreline
-            n_before = sum(int(m.sum()) for m, _, _ in self.stations)
+            n_before = sum(len(c["chainage_m"]) for c in self.stations)
             first, n_mine = int(np.argmax(in_core)), int(in_core.sum())
             local = np.clip(wc.station[keep] - first, 0, n_mine - 1)
             self.station[rows] = local + n_before
-        self.stations.append((in_core, off, a.centerline))
-        self.grids.append((off, lo, hi, a.grid))
+        self.stations.append(
+            {
+                "chainage_m": cl.chainage_m[in_core] + off,
+                "points_map": cl.points_map[in_core],
+                "tangent": cl.tangent[in_core],
+                "up": cl.up[in_core],
+                "radius_m": cl.radius_m[in_core],
+            }
+        )
+        g = a.grid
+        take = (g.chainage_m + off >= lo) & (g.chainage_m + off < hi)
+        self.step_grid, self.clock_step_deg = g.step_m, g.clock_step_deg
+        self.grids.append(
+            {
+                "s0_m": g.s0_m + off,
+                "centre_m": g.chainage_m[take] + off,
+                **{k: getattr(g, k)[take] for k in _GRID_FIELDS},
+            }
+        )
         self.anomalies += [_shifted(x, off) for x in a.anomalies if lo <= x.chainage_m + off < hi]
         mine = [s for s in a.segments if lo <= 0.5 * (s.start_m + s.end_m) + off < hi]
         clean = ~a.anomalous
@@ -175,38 +216,37 @@ class _Stitch:
 
     def result(self) -> PipeAnalysis:
         """The stitched analysis."""
-        cl_parts = [(m, off, c) for m, off, c in self.stations if m.any()]
+
+        def cat(parts: list[dict[str, Any]], key: str) -> NDArray[Any]:
+            return np.concatenate([p[key] for p in parts])
+
         centerline = Centerline(
-            chainage_m=np.concatenate([c.chainage_m[m] + off for m, off, c in cl_parts]),
-            points_map=np.concatenate([c.points_map[m] for m, _, c in cl_parts]),
-            tangent=np.concatenate([c.tangent[m] for m, _, c in cl_parts]),
-            up=np.concatenate([c.up[m] for m, _, c in cl_parts]),
-            radius_m=np.concatenate([c.radius_m[m] for m, _, c in cl_parts]),
+            **{
+                k: cat(self.stations, k)
+                for k in ("chainage_m", "points_map", "tangent", "up", "radius_m")
+            }
         )
-        sl = [(m, off, s, p) for m, off, s, p in self.slices if m.any()]
+        s_mid = cat(self.slices, "chainage_m")
         sections = SliceSections(
-            chainage_m=np.concatenate([s.chainage_m[m] + off for m, off, s, _ in sl]),
-            s0_m=float(sl[0][2].chainage_m[sl[0][0]][0] + sl[0][1] - 0.5 * sl[0][2].step_m),
-            step_m=sl[0][2].step_m,
+            chainage_m=s_mid,
+            s0_m=float(s_mid[0] - 0.5 * self.step_m),
+            step_m=self.step_m,
             fit=HarmonicFit(
-                coeffs=np.concatenate([s.fit.coeffs[m] for m, _, s, _ in sl]),
-                cov=np.concatenate([s.fit.cov[m] for m, _, s, _ in sl]),
-                scale=np.concatenate([s.fit.scale[m] for m, _, s, _ in sl]),
-                count=np.concatenate([s.fit.count[m] for m, _, s, _ in sl]),
+                coeffs=cat(self.slices, "coeffs"),
+                cov=cat(self.slices, "cov"),
+                scale=cat(self.slices, "scale"),
+                count=cat(self.slices, "count"),
                 weights=self.weights,
             ),
-            reference=np.concatenate([s.reference[m] for m, _, s, _ in sl]),
+            reference=cat(self.slices, "reference"),
         )
         profile = Profile(
+            chainage_m=s_mid,
             **{
-                f.name: np.concatenate(
-                    [
-                        getattr(p, f.name)[m] + (off if f.name == "chainage_m" else 0)
-                        for m, off, _, p in sl
-                    ]
-                )
+                f.name: cat(self.slices, f"profile.{f.name}")
                 for f in dataclasses.fields(Profile)
-            }
+                if f.name != "chainage_m"
+            },
         )
         e2, n, m = self.residuals
         diameter, diameter_sigma = mission_diameter(self.segments)
@@ -231,21 +271,20 @@ class _Stitch:
 
     def _grid(self) -> WallGrid:
         """One regular grid from the first window's row origin; each row from the core holding it."""
-        g0 = self.grids[0][3]
-        step, s0 = g0.step_m, g0.s0_m + self.grids[0][0]
-        last = max(off + g.s0_m + g.deviation_m.shape[0] * step for off, _, _, g in self.grids)
-        n_rows, n_c = int(np.ceil((last - s0) / step)), g0.deviation_m.shape[1]
-        names = ("deviation_m", "smoothed_m", "sharp_m", "support")
-        out = {k: np.full((n_rows, n_c), np.nan) for k in names}
+        step, s0 = self.step_grid, self.grids[0]["s0_m"]
+        last = max(float(g["centre_m"].max(initial=s0)) for g in self.grids) + step
+        n_rows = max(int(np.ceil((last - s0) / step)), 1)
+        n_c = self.grids[0]["deviation_m"].shape[1]
+        out = {k: np.full((n_rows, n_c), np.nan) for k in _GRID_FIELDS if k != "count"}
         count = np.zeros((n_rows, n_c), dtype=np.int64)
-        for off, lo, hi, g in self.grids:
-            centre = g.chainage_m + off
-            take = np.flatnonzero((centre >= lo) & (centre < hi))
-            row = np.clip(np.floor((centre[take] - s0) / step).astype(np.int64), 0, n_rows - 1)
-            for k in names:
-                out[k][row] = getattr(g, k)[take]
-            count[row] = g.count[take]
-        return WallGrid(s0_m=s0, step_m=step, clock_step_deg=g0.clock_step_deg, count=count, **out)
+        for g in self.grids:
+            row = np.clip(np.floor((g["centre_m"] - s0) / step).astype(np.int64), 0, n_rows - 1)
+            for k in out:
+                out[k][row] = g[k]
+            count[row] = g["count"]
+        return WallGrid(
+            s0_m=s0, step_m=step, clock_step_deg=self.clock_step_deg, count=count, **out
+        )
 
 
 def analyze_mission(

@@ -19,9 +19,12 @@ Every message's header stamp is the record's ``t_ns``.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from pipeslam.io.rosmsgs import header, stamp_ns
 from pipeslam.types import EncoderSample, ImageRef, ImuSample, RingFrame
@@ -31,10 +34,12 @@ __all__ = [
     "OdometryDistance",
     "image_ref_from_msg",
     "imu_from_msg",
+    "imu_from_values",
     "imu_to_msg",
     "joint_state_to_msg",
     "odometry_to_msg",
     "ring_from_msg",
+    "ring_from_values",
     "ring_to_msg",
 ]
 
@@ -89,6 +94,21 @@ def imu_from_msg(msg: Any) -> ImuSample:
     )
 
 
+def imu_from_values(t_ns: int, v: Sequence[float]) -> ImuSample:
+    """An :class:`ImuSample` from a ``sensor_msgs/Imu``'s 37 doubles in message order.
+
+    ``v`` = orientation x y z w (0–3), its covariance (4–12), angular velocity
+    (13–15), its covariance (16–24), linear acceleration (25–27), its
+    covariance (28–36); as :func:`imu_from_msg`, covariance[0] = -1 means absent.
+    """
+    return ImuSample(
+        t_ns=t_ns,
+        orientation_xyzw=None if v[4] == -1 else np.array(v[0:4]),
+        angular_velocity=None if v[16] == -1 else np.array(v[13:16]),
+        linear_acceleration=None if v[28] == -1 else np.array(v[25:28]),
+    )
+
+
 def ring_to_msg(frame: RingFrame, store: Any, invalid_value: float, frame_id: str = "ring") -> Any:
     """A ``sensor_msgs/LaserScan`` of image radii; angles from ``frame.angles_rad`` (equally spaced)."""
     n = frame.radii_px.shape[0]
@@ -111,14 +131,32 @@ def ring_to_msg(frame: RingFrame, store: Any, invalid_value: float, frame_id: st
 
 def ring_from_msg(msg: Any, invalid_value: float) -> RingFrame:
     """A :class:`RingFrame` from a LaserScan: sentinel, 0, NaN and inf become NaN."""
-    r = np.asarray(msg.ranges, dtype=np.float64)
+    return ring_from_values(
+        stamp_ns(msg.header),
+        float(msg.angle_min),
+        float(msg.angle_increment),
+        np.asarray(msg.ranges, dtype=np.float64),
+        invalid_value,
+    )
+
+
+def ring_from_values(
+    t_ns: int,
+    angle_min: float,
+    angle_increment: float,
+    ranges: NDArray[np.float64],
+    invalid_value: float,
+) -> RingFrame:
+    """A :class:`RingFrame` from a LaserScan's fields: radii (N,) px at ``angle_min + i·angle_increment`` rad.
+
+    The sentinel ``invalid_value`` (as float32 or float64), 0, NaN and ±inf become NaN.
+    """
+    r = ranges
     sentinel = float(np.float32(invalid_value))
     bad = ~np.isfinite(r) | (r == 0.0) | (r == sentinel) | (r == invalid_value)
     n = r.shape[0]
-    angles = float(msg.angle_min) + np.arange(n, dtype=np.float64) * float(msg.angle_increment)
-    return RingFrame(
-        t_ns=stamp_ns(msg.header), radii_px=np.where(bad, np.nan, r), angles_rad=angles
-    )
+    angles = angle_min + np.arange(n, dtype=np.float64) * angle_increment
+    return RingFrame(t_ns=t_ns, radii_px=np.where(bad, np.nan, r), angles_rad=angles)
 
 
 def odometry_to_msg(
@@ -156,17 +194,24 @@ class OdometryDistance:
     """Accumulates signed distance over a stream of ``nav_msgs/Odometry`` messages."""
 
     def __init__(self) -> None:
-        self._last: np.ndarray | None = None
+        self._last: tuple[float, float, float] | None = None
         self._distance = 0.0
 
     def __call__(self, msg: Any) -> EncoderSample:
         p = msg.pose.pose.position
-        pos = np.array([p.x, p.y, p.z], dtype=float)
+        return self.step(stamp_ns(msg.header), (p.x, p.y, p.z), msg.twist.twist.linear.x)
+
+    def step(
+        self, t_ns: int, position: tuple[float, float, float], forward_mps: float
+    ) -> EncoderSample:
+        """The sample of one message: ``pose.pose.position`` (m) and ``twist.twist.linear.x`` (m/s)."""
+        x, y, z = (float(c) for c in position)
         if self._last is not None:
-            step = float(np.linalg.norm(pos - self._last))
-            self._distance += -step if msg.twist.twist.linear.x < 0 else step
-        self._last = pos
-        return EncoderSample(t_ns=stamp_ns(msg.header), distance_m=self._distance)
+            dx, dy, dz = x - self._last[0], y - self._last[1], z - self._last[2]
+            step = math.sqrt(dx * dx + dy * dy + dz * dz)
+            self._distance += -step if forward_mps < 0 else step
+        self._last = (x, y, z)
+        return EncoderSample(t_ns=t_ns, distance_m=self._distance)
 
 
 class JointStateDistance:

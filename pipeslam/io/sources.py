@@ -24,12 +24,15 @@ from pipeslam.errors import InputError
 from pipeslam.io import logs
 from pipeslam.io.livox import decode_livox
 from pipeslam.io.pointcloud2 import decode_pointcloud2
+from pipeslam.io.raw_records import ROS1_MD5, imu_fields, laserscan_fields, odometry_fields
 from pipeslam.io.records import (
     JointStateDistance,
     OdometryDistance,
     image_ref_from_msg,
     imu_from_msg,
+    imu_from_values,
     ring_from_msg,
+    ring_from_values,
 )
 from pipeslam.io.rosmsgs import LIVOX_MSGTYPES, role_of, typestore_for
 from pipeslam.types import Message, Record, Role
@@ -69,8 +72,9 @@ class BagSource:
         return out
 
     def _decoder(
-        self, topic: str, msgtype: str, config: PipeslamConfig
+        self, topic: str, msgtype: str, config: PipeslamConfig, standard: bool
     ) -> Callable[[bytes], Record]:
+        """Raw bytes → record; ``standard``: the fixed-layout readers of :mod:`raw_records` first."""
         reader = self._reader
         version: Literal[1, 2] = 2 if reader.is2 else 1
 
@@ -82,12 +86,30 @@ class BagSource:
         if msgtype == "sensor_msgs/msg/PointCloud2":
             return lambda raw: decode_pointcloud2(deser(raw), topic)[0]
         if msgtype == "sensor_msgs/msg/LaserScan":
-            return lambda raw: ring_from_msg(deser(raw), config.ring.invalid_value)
+            invalid = config.ring.invalid_value
+
+            def ring(raw: bytes) -> Record:
+                fields = laserscan_fields(raw, version) if standard else None
+                if fields is None:
+                    return ring_from_msg(deser(raw), invalid)
+                return ring_from_values(*fields, invalid)
+
+            return ring
         if msgtype == "sensor_msgs/msg/Imu":
-            return lambda raw: imu_from_msg(deser(raw))
+
+            def imu(raw: bytes) -> Record:
+                fields = imu_fields(raw, version) if standard else None
+                return imu_from_msg(deser(raw)) if fields is None else imu_from_values(*fields)
+
+            return imu
         if msgtype == "nav_msgs/msg/Odometry":
             odom = OdometryDistance()
-            return lambda raw: odom(deser(raw))
+
+            def odometry(raw: bytes) -> Record:
+                fields = odometry_fields(raw, version) if standard else None
+                return odom(deser(raw)) if fields is None else odom.step(*fields)
+
+            return odometry
         if msgtype == "sensor_msgs/msg/JointState":
             assert config.encoder.wheel_radius_m is not None  # checked when the stream was chosen
             joints = JointStateDistance(config.encoder.wheel_radius_m)
@@ -171,7 +193,11 @@ class BagSource:
         decoders = {}
         for conn in conns:
             if conn.topic not in decoders:
-                decoders[conn.topic] = self._decoder(conn.topic, conn.msgtype, config)
+                # ROS 1 connections carry their definition's MD5; ROS 2's standard types share one layout
+                standard = self._reader.is2 or all(
+                    c.digest == ROS1_MD5.get(c.msgtype) for c in conns if c.topic == conn.topic
+                )
+                decoders[conn.topic] = self._decoder(conn.topic, conn.msgtype, config, standard)
         roles = {c.topic: role_of(c.msgtype) for c in conns}
         stream = self._reader.messages(connections=conns)
         while True:

@@ -50,16 +50,17 @@ baselines).  Previous version: 206 ms (3.35 baselines per second of data):
 outlier removal 48 ms per keyframe, ICP 41, local fit 21, deskew 17 (with
 the prediction), voxelising 17, and about 60 ms of point transforms that
 OpenBLAS split over threads (``p @ R.T`` on 76k points: 25 ms of CPU instead
-of 3 on this busy machine), voxel draws, rays and map upkeep.  Now: 74 ms
-(1.18 baselines, 2.8x faster): local fit 19 (fit_cylinder on 5000 points,
-3-4 gate rounds), ICP 12 (stops at a 0.1 chi-square step, 3-6 iterations
-instead of up to 30), deskew 7 (interpolated rotation vectors, no per-point
-matrices), outlier removal 7 (the statistic on ~1.3k isolated single
-returns and a 1000-point sample instead of all 20k voxels), voxelising 6
-(one sort), preprocess 4, about 20 of map normals, wall thinning, map
+of 3 on this busy machine), voxel draws, rays and map upkeep.  Now: 74-97
+ms over three runs (1.18-1.37 baselines, 2.5-2.8x faster): local fit 19-23
+(fit_cylinder on 5000 points, 3-4 gate rounds), ICP 11-14 (stops at a 0.1
+chi-square step, 3-6 iterations instead of up to 30), deskew 7-12
+(interpolated rotation vectors, no per-point matrices), outlier removal 7-9
+(the statistic on ~1.3k isolated single returns and a 1000-point sample
+instead of all 20k voxels), voxelising 6-8 (one sort), preprocess 3-4,
+about 15-20 of map normals, wall thinning, map
 upkeep, noise prediction and labels.  Point transforms go through
 :mod:`pipeslam.frontend.lidar_points` (numpy's einsum above 10k rows).
-Still 2.5x short of the 30 ms per second of data that 20x real time needs.
+Still 2.5-3x short of the 30 ms per second of data that 20x real time needs.
 """
 
 from __future__ import annotations

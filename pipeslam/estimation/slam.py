@@ -489,7 +489,7 @@ class PipeSlam:
         cov = np.stack([result.covariances[key] for key in keys])
         t = np.array([kf.t_ns for kf in self._keyframes], dtype=np.int64)
         points_map, point_sigma, pose_index = self._place_map(T)
-        release_free_memory()  # the keyframes' small arrays, freed, would stay resident
+        release_free_memory()  # the last keyframes' small arrays, freed, would stay resident
         self._pieces.remember(result.values)
         sigmas_r = {
             j: float(np.sqrt(result.covariances[R(j)][0, 0]))
@@ -526,6 +526,8 @@ class PipeSlam:
             if sigma is not None:
                 sigma[lo:hi] = kf.sigma_m
             kf.points_base, kf.sigma_m = np.zeros((0, 3), np.float32), None
+            if i % 1024 == 1023:  # hand the freed copies back as we go: the peak is one map, not two
+                release_free_memory()
         return points_map, sigma, np.repeat(np.arange(len(counts), dtype=np.int64), counts)
 
     def _weak_information(self) -> NDArray[np.float64] | None:

@@ -39,7 +39,7 @@ from pipeslam.frontend.lidar_preprocess import statistical_outlier_mask
 from pipeslam.frontend.local_map import LocalMap
 from pipeslam.geometry import invert, so3_log
 from pipeslam.sim import load_scenario, simulate_mission
-from pipeslam.types import Role
+from pipeslam.types import LidarScan, Role
 
 
 def _timed(store: dict[str, np.ndarray], name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
@@ -77,9 +77,8 @@ def main() -> None:
     args = parser.parse_args()
 
     sim = simulate_mission(load_scenario(args.scenario), seed=args.seed)
-    scans = list(
-        itertools.islice((m.record for m in sim.messages() if m.role == Role.LIDAR), args.scans)
-    )
+    records = (m.record for m in sim.messages() if m.role == Role.LIDAR)
+    scans = [r for r in itertools.islice(records, args.scans) if isinstance(r, LidarScan)]
     config = load_config(base=sim.mission_config)
 
     spent: dict[str, np.ndarray] = defaultdict(lambda: np.zeros(2))
@@ -121,7 +120,7 @@ def main() -> None:
 
     print(f"{args.scenario} seed {args.seed}: {len(scans)} scans -> {len(keyframes)} keyframes")
     print(f"  frames/keyframe        {np.mean([k.n_frames for k in keyframes]):8.1f}")
-    print(f"  raw points/keyframe    {sum(len(s) for s in scans) / n:8.0f}")
+    print(f"  raw points/keyframe    {sum(len(s.points) for s in scans) / n:8.0f}")
     print(f"  kept points/keyframe   {np.mean([len(k.points_base) for k in keyframes]):8.0f}")
     print(f"  wall points/keyframe   {np.mean([k.wall_mask.sum() for k in keyframes]):8.0f}")
     base = 0.5 * (base_before + _baseline_cpu_s())  # the load may change during the run

@@ -18,7 +18,9 @@ __all__ = [
     "make_transform",
     "matrix_from_quaternion",
     "matrix_from_rpy",
+    "matrix_from_unit_quaternions",
     "quaternion_from_matrix",
+    "quaternion_multiply",
     "rpy_from_matrix",
     "skew",
     "so3_exp",
@@ -52,6 +54,48 @@ def quaternion_from_matrix(R: ArrayLike) -> FloatArray:
     """Hamilton quaternion ``[x, y, z, w]`` with ``w >= 0`` from a rotation matrix."""
     q = Rotation.from_matrix(np.asarray(R, dtype=float)).as_quat()
     return np.where(q[..., 3:4] < 0, -q, q)
+
+
+def quaternion_multiply(q1_xyzw: ArrayLike, q2_xyzw: ArrayLike) -> FloatArray:
+    """Hamilton product ``q1 ⊗ q2`` of quaternions ``[x, y, z, w]`` ((4,) or (N, 4), broadcast).
+
+    ``R(q1 ⊗ q2) = R(q1) · R(q2)``: with ``q_a_b`` and ``q_b_c`` it gives ``q_a_c``.
+    """
+    x1, y1, z1, w1 = np.moveaxis(np.asarray(q1_xyzw, dtype=float), -1, 0)
+    x2, y2, z2, w2 = np.moveaxis(np.asarray(q2_xyzw, dtype=float), -1, 0)
+    return np.stack(
+        [
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        ],
+        axis=-1,
+    )
+
+
+def matrix_from_unit_quaternions(q_xyzw: ArrayLike) -> FloatArray:
+    """Rotation matrices (N, 3, 3) of unit quaternions ``[x, y, z, w]`` (N, 4), closed form.
+
+    The quaternions are taken as normalised (no check, no division): for the
+    many small batches of a streaming estimator, where
+    :func:`matrix_from_quaternion`'s per-call overhead dominates.
+    """
+    q = np.asarray(q_xyzw, dtype=float)
+    x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    x2, y2, z2, w2 = x * x, y * y, z * z, w * w
+    xy, zw, xz, yw, yz, xw = x * y, z * w, x * z, y * w, y * z, x * w
+    R = np.empty((q.shape[0], 3, 3))
+    R[:, 0, 0] = x2 - y2 - z2 + w2
+    R[:, 1, 0] = 2.0 * (xy + zw)
+    R[:, 2, 0] = 2.0 * (xz - yw)
+    R[:, 0, 1] = 2.0 * (xy - zw)
+    R[:, 1, 1] = -x2 + y2 - z2 + w2
+    R[:, 2, 1] = 2.0 * (yz + xw)
+    R[:, 0, 2] = 2.0 * (xz + yw)
+    R[:, 1, 2] = 2.0 * (yz - xw)
+    R[:, 2, 2] = -x2 - y2 + z2 + w2
+    return R
 
 
 def make_transform(R: ArrayLike, t: ArrayLike) -> FloatArray:

@@ -42,8 +42,9 @@ from pipeslam.errors import EstimationError
 from pipeslam.estimation.buffers import GrowingArray
 from pipeslam.geometry import (
     make_transform,
-    matrix_from_quaternion,
+    matrix_from_unit_quaternions,
     quaternion_from_matrix,
+    quaternion_multiply,
     so3_exp,
 )
 from pipeslam.types import EncoderSample, ImuSample, Trajectory
@@ -95,6 +96,7 @@ class DeadReckoning:
 
     def __init__(self, T_base_imu: NDArray[np.float64]):
         self._R_imu_base = np.asarray(T_base_imu, dtype=float)[:3, :3].T
+        self._q_imu_base = quaternion_from_matrix(self._R_imu_base)
         # IMU: accepted samples, converted (times, q_world_base) and still queued
         self._imu_t = GrowingArray((), np.int64)
         self._imu_q_world_base = GrowingArray((4,))
@@ -160,10 +162,11 @@ class DeadReckoning:
             return
         has_q = np.array([s[1] is not None for s in queue])
         q = np.empty((len(queue), 4))
-        if has_q.any():
+        if has_q.any():  # q_world_base = q_world_imu ⊗ q_imu_base, w >= 0
             q_world_imu = np.array([s[1] for s in queue if s[1] is not None], dtype=float)
-            R_world_base = matrix_from_quaternion(q_world_imu) @ self._R_imu_base
-            q[has_q] = quaternion_from_matrix(R_world_base)
+            q_world_imu /= np.linalg.norm(q_world_imu, axis=1, keepdims=True)
+            q_world_base = quaternion_multiply(q_world_imu, self._q_imu_base)
+            q[has_q] = np.where(q_world_base[:, 3:4] < 0, -q_world_base, q_world_base)
         if not has_q.all():
             gyro = [s for s in queue if s[1] is None]
             q[~has_q] = quaternion_from_matrix(self._integrate_gyro(gyro))
@@ -266,13 +269,13 @@ class DeadReckoning:
         quats = self._imu_q_world_base.view
         if not len(times):
             return np.broadcast_to(np.eye(3), (len(t_ns), 3, 3)).copy()
-        i1 = np.clip(np.searchsorted(times, t_ns), 1, max(len(times) - 1, 1))
-        i0 = i1 - 1
         if len(times) == 1:
-            return matrix_from_quaternion(np.repeat(quats, len(t_ns), axis=0)).reshape(-1, 3, 3)
+            return matrix_from_unit_quaternions(np.repeat(quats, len(t_ns), axis=0))
+        i1 = np.minimum(np.maximum(np.searchsorted(times, t_ns), 1), len(times) - 1)
+        i0 = i1 - 1
         span = (times[i1] - times[i0]).astype(float)
-        w = np.clip((t_ns - times[i0]) / np.where(span > 0, span, 1.0), 0.0, 1.0)
-        return matrix_from_quaternion(nlerp_quaternions(quats[i0], quats[i1], w)).reshape(-1, 3, 3)
+        w = np.minimum(np.maximum((t_ns - times[i0]) / np.where(span > 0, span, 1.0), 0.0), 1.0)
+        return matrix_from_unit_quaternions(nlerp_quaternions(quats[i0], quats[i1], w))
 
     def _orientation_map(self, t_ns: NDArray[np.int64]) -> NDArray[np.float64]:
         assert self._R_map_world is not None  # set by the first encoder sample

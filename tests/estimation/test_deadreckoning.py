@@ -8,8 +8,11 @@ import pytest
 from pipeslam.errors import EstimationError
 from pipeslam.estimation.deadreckoning import DeadReckoning, gravity_aligned_rotation
 from pipeslam.geometry import (
+    matrix_from_quaternion,
     matrix_from_rpy,
+    matrix_from_unit_quaternions,
     quaternion_from_matrix,
+    quaternion_multiply,
     rpy_from_matrix,
     transform_from_xyz_rpy_deg,
 )
@@ -141,3 +144,20 @@ def test_results_do_not_depend_on_when_queries_come() -> None:
     np.testing.assert_array_equal(a.t_ns, b.t_ns)
     np.testing.assert_allclose(a.T_map_base, b.T_map_base, rtol=0, atol=1e-12)
     assert eager.skipped_encoder == lazy.skipped_encoder > 0
+
+
+def test_quaternion_helpers_agree_with_rotation_matrices() -> None:
+    """The closed-form helpers the dead reckoning uses: R(q1 ⊗ q2) = R(q1) R(q2), R(q) as scipy's."""
+    rng = np.random.default_rng(11)
+    q1, q2 = rng.normal(size=(2, 500, 4))
+    q1 /= np.linalg.norm(q1, axis=1, keepdims=True)
+    q2 /= np.linalg.norm(q2, axis=1, keepdims=True)
+    R1 = matrix_from_unit_quaternions(q1)
+    np.testing.assert_allclose(R1, matrix_from_quaternion(q1), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(
+        matrix_from_unit_quaternions(quaternion_multiply(q1, q2)),
+        R1 @ matrix_from_quaternion(q2),
+        rtol=0,
+        atol=1e-14,
+    )
+    np.testing.assert_allclose(quaternion_multiply(q1[0], [0.0, 0.0, 0.0, 1.0]), q1[0], atol=1e-16)

@@ -54,8 +54,11 @@ class BagSource:
 
     def __init__(self, path: Path) -> None:
         self.path = path
+        # the standard types for ROS 2 bags without embedded definitions; ROS 1 bags always carry
+        # theirs, so their reads skip building the Humble typestore (~0.07 s CPU)
+        default = None if path.suffix == ".bag" else typestore_for(2)
         try:
-            self._reader = AnyReader([path], default_typestore=typestore_for(2))
+            self._reader = AnyReader([path], default_typestore=default)
             self._reader.open()
         except FileNotFoundError as err:
             raise InputError(f"{path}: no such file or folder") from err

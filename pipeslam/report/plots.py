@@ -230,6 +230,7 @@ def plot_sections(run: RunFiles) -> str | None:
         ax.set_rlim(max(float(ref.min()) - span, 0.0), float(ref.max()) + span)
         ax.set_title(f"{a['kind']} @ {a['chainage_m']:.2f} m, {a['clock_deg']:.0f}°", fontsize=8)
         ax.tick_params(labelsize=6)
+    fig.subplots_adjust(wspace=0.55, hspace=0.5)  # neighbours' 90° and 270° labels stay apart
     fig.suptitle(
         "Cross-sections at the anomalies (radius in mm, zoomed on the wall; black: clean wall)",
         fontsize=10,

@@ -16,6 +16,7 @@ columns or a non-number is an :class:`~pipeslam.errors.InputError` naming
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 from collections.abc import Iterator
@@ -172,11 +173,23 @@ def read_encoder_csv(path: Path, ticks_per_m: float) -> Iterator[EncoderSample]:
         yield EncoderSample(t_ns=t, distance_m=(ticks - first) / ticks_per_m)
 
 
+_IMU_BLOCK = 1024  # imu.csv rows converted to quaternions at once
+
+
 def read_imu_csv(path: Path) -> Iterator[ImuSample]:
-    """Orientation-only IMU samples of ``imu.csv`` (degrees → Hamilton quaternion)."""
-    for t, rpy_deg in _rows(path, LOG_COLUMNS["imu.csv"]):
-        q = quaternion_from_matrix(matrix_from_rpy(np.radians(rpy_deg)))
-        yield ImuSample(t_ns=t, orientation_xyzw=q, angular_velocity=None, linear_acceleration=None)
+    """Orientation-only IMU samples of ``imu.csv`` (degrees → Hamilton quaternion).
+
+    Rows are converted ``_IMU_BLOCK`` at a time (one rotation conversion per
+    block instead of per row); the samples still come one by one.
+    """
+    rows = _rows(path, LOG_COLUMNS["imu.csv"])
+    while block := list(itertools.islice(rows, _IMU_BLOCK)):
+        rpy_deg = np.array([values for _, values in block])
+        quats = quaternion_from_matrix(matrix_from_rpy(np.radians(rpy_deg)))
+        for (t, _), q in zip(block, quats, strict=True):
+            yield ImuSample(
+                t_ns=t, orientation_xyzw=q, angular_velocity=None, linear_acceleration=None
+            )
 
 
 def write_ring_row(fh: IO[str], frame: RingFrame, invalid_value: float, header: bool) -> None:

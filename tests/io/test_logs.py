@@ -104,3 +104,23 @@ def test_imu_without_orientation_cannot_be_logged(tmp_path: Path) -> None:
             tmp_path / "l", "logs", mission_messages(5, with_lidar=False), ticks_per_m=1.0
         )
     assert list(tmp_path.iterdir()) == []
+
+
+def test_imu_rows_converted_in_blocks_equal_row_by_row(tmp_path: Path) -> None:
+    """More rows than one conversion block: every sample as the row-by-row conversion gives it."""
+    from pipeslam.geometry import matrix_from_rpy, quaternion_from_matrix
+    from pipeslam.io.logs import _IMU_BLOCK, read_imu_csv
+
+    rng = np.random.default_rng(21)
+    n = 2 * _IMU_BLOCK + 17
+    rpy = rng.uniform(-170.0, 170.0, size=(n, 3))
+    rows = [
+        f"{1.5 + 0.01 * k:.2f}," + ",".join(repr(float(v)) for v in r) for k, r in enumerate(rpy)
+    ]
+    path = tmp_path / "imu.csv"
+    path.write_text("t,roll_deg,pitch_deg,yaw_deg\n" + "\n".join(rows) + "\n")
+    got = list(read_imu_csv(path))
+    assert [s.t_ns for s in got] == [1_500_000_000 + 10_000_000 * k for k in range(n)]
+    for sample, r in zip(got, rpy, strict=True):
+        expected = quaternion_from_matrix(matrix_from_rpy(np.radians(r)))
+        np.testing.assert_allclose(sample.orientation_xyzw, expected, rtol=0, atol=1e-15)

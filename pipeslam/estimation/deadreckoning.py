@@ -20,7 +20,9 @@ Python operations); the rotation conversions, the gyro integration and the
 positions are computed in one numpy pass over everything queued when a query
 needs them (``poses_at``, ``up_in_base``, ``trajectory``), or every
 ``_CHUNK`` samples so the queue stays short.  The results are those of
-integrating sample by sample: the same sums in the same order.
+integrating sample by sample: positions are the same sums in the same order,
+orientations a quaternion product instead of a rotation-matrix round trip
+(within 1e-15).
 
 Memory: every accepted IMU sample keeps its time and ``q_world_base``
 (40 bytes), every encoder sample its time, distance and position (40 bytes):
@@ -164,7 +166,14 @@ class DeadReckoning:
         q = np.empty((len(queue), 4))
         if has_q.any():  # q_world_base = q_world_imu ⊗ q_imu_base, w >= 0
             q_world_imu = np.array([s[1] for s in queue if s[1] is not None], dtype=float)
-            q_world_imu /= np.linalg.norm(q_world_imu, axis=1, keepdims=True)
+            norm = np.linalg.norm(q_world_imu, axis=1, keepdims=True)
+            bad = ~(norm[:, 0] > 1e-12)  # zero, NaN or inf
+            if bad.any():
+                t_bad = np.array([s[0] for s in queue if s[1] is not None])[bad][0]
+                raise EstimationError(
+                    f"IMU orientation at {t_bad} ns is not a rotation (quaternion norm {norm[bad][0, 0]})"
+                )
+            q_world_imu /= norm
             q_world_base = quaternion_multiply(q_world_imu, self._q_imu_base)
             q[has_q] = np.where(q_world_base[:, 3:4] < 0, -q_world_base, q_world_base)
         if not has_q.all():

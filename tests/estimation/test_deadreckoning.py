@@ -161,3 +161,12 @@ def test_quaternion_helpers_agree_with_rotation_matrices() -> None:
         atol=1e-14,
     )
     np.testing.assert_allclose(quaternion_multiply(q1[0], [0.0, 0.0, 0.0, 1.0]), q1[0], atol=1e-16)
+
+
+def test_zero_orientation_is_an_estimation_error_naming_its_time() -> None:
+    dr = DeadReckoning(np.eye(4))
+    dr.add_imu(ImuSample(0, np.array([0.0, 0.0, 0.0, 1.0]), None, None))
+    dr.add_imu(ImuSample(5_000, np.zeros(4), None, None))
+    dr.add_encoder(EncoderSample(1_000, 0.0))
+    with pytest.raises(EstimationError, match=r"IMU orientation at 5000 ns is not a rotation"):
+        dr.poses_at(np.array([1_000]))

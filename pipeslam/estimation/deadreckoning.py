@@ -170,8 +170,9 @@ class DeadReckoning:
             bad = ~(norm[:, 0] > 1e-12)  # zero, NaN or inf
             if bad.any():
                 t_bad = np.array([s[0] for s in queue if s[1] is not None])[bad][0]
+                size = norm[bad][0, 0]
                 raise EstimationError(
-                    f"IMU orientation at {t_bad} ns is not a rotation (quaternion norm {norm[bad][0, 0]})"
+                    f"IMU orientation at {t_bad} ns is not a rotation (quaternion norm {size})"
                 )
             q_world_imu /= norm
             q_world_base = quaternion_multiply(q_world_imu, self._q_imu_base)

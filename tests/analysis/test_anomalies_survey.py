@@ -90,3 +90,19 @@ def test_nothing_is_reported_or_masked_inside_a_bend():
     found, flagged, _ = detect_wall_anomalies(grid, AnalysisConfig(), 3e-4, [], 0.15)
     assert "dent" in [a.kind for a in found] and flagged.any()
     assert within_bend(1.25, [bend]) and not within_bend(1.15, [bend])
+
+
+def test_a_far_wall_beyond_the_pipe_puts_the_end_where_the_pipe_wall_stops():
+    """A manhole: the pipe's wall stops at 4 m, its far wall is seen 0.5 m further on."""
+    rng = np.random.default_rng(5)
+    s, clock = np.meshgrid(np.arange(0.0, 4.0, 0.004), np.arange(0.0, 360.0, 1.0), indexing="ij")
+    s_far, clock_far = np.meshgrid(
+        np.arange(4.5, 4.56, 0.004), np.arange(0.0, 360.0, 1.0), indexing="ij"
+    )
+    s = np.concatenate([s.ravel(), s_far.ravel()])
+    clock = np.concatenate([clock.ravel(), clock_far.ravel()])
+    dev = rng.normal(0.0, 3e-4, s.size) + np.where(s > 4.4, 0.05, 0.0)  # the far wall: inward
+    grid = wall_grid(s, clock, dev, step_m=STEP, clock_step_deg=CLOCK)
+    found, _, _ = detect_wall_anomalies(grid, AnalysisConfig(), 3e-4, radius_m=0.15)
+    assert [a.kind for a in found] == ["end"]
+    assert found[0].chainage_m == pytest.approx(4.0, abs=STEP)

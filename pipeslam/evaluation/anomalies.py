@@ -35,6 +35,7 @@ __all__ = [
     "attribute_to_trajectory",
     "circular_difference_deg",
     "match_anomalies",
+    "tolerance_check",
     "trajectory_chainage_shift",
 ]
 
@@ -90,7 +91,7 @@ def match_anomalies(
         ``precision``, ``recall``, ``f1``, counts ``true``/``reported``/``matched``,
         ``matches`` (per pair: kind, both chainages, ``chainage_error_m`` =
         reported − true, ``clock_error_deg`` (circular, signed), ``depth_error_m``,
-        ``length_error_m``; null where either side lacks the value),
+        ``length_error_m``, ``true_depth_m``; null where either side lacks the value),
         ``missed`` and ``false`` (the unmatched true and reported anomalies),
         ``per_kind`` counts, and ``ends`` (true ends kept out of recall, or
         ``null`` when the run reports ends and they were matched like the rest).
@@ -145,6 +146,7 @@ def _pair(rep: Mapping[str, Any], tru: Mapping[str, Any]) -> dict[str, Any]:
         "kind": str(tru.get("kind")),
         "true_chainage_m": _value(tru, "chainage_m"),
         "reported_chainage_m": _value(rep, "chainage_m"),
+        "true_depth_m": _finite_or_none(_value(tru, "depth_m")),
         "chainage_error_m": _value(rep, "chainage_m") - _value(tru, "chainage_m"),
         "clock_error_deg": _finite_or_none(float(clock)),
         "depth_error_m": _finite_or_none(_value(rep, "depth_m") - _value(tru, "depth_m")),
@@ -227,3 +229,82 @@ def attribute_to_trajectory(
             }
         )
     return out
+
+
+#: kinds the issue asks to be placed (chainage, clock, depth); the rest need only be found
+PLACED_KINDS = ("dent", "obstacle", "deposit")
+FOUND_KINDS = ("joint_gap", "bend", "junction")
+
+
+def tolerance_check(
+    scored: Mapping[str, Any],
+    chainage_tol_m: float = 0.05,
+    clock_tol_deg: float = 20.0,
+    depth_tol_m: float = 0.002,
+    min_depth_m: float = 0.005,
+) -> dict[str, Any]:
+    """Pass/fail of a :func:`match_anomalies` result at the inspection tolerances.
+
+    Every true dent, obstacle and deposit with ``depth_m ≥ min_depth_m`` must be
+    matched with ``|Δs| ≤ chainage_tol_m``, ``|Δclock| ≤ clock_tol_deg`` (circular)
+    and ``|Δdepth| ≤ depth_tol_m`` (a missing value fails); every true joint gap,
+    bend and junction must be matched (at the matching tolerance of ``scored``);
+    nothing may be reported that matches no true anomaly.
+
+    Returns
+    -------
+    dict
+        The four tolerances, ``placed`` / ``found`` (``required``, ``passed``),
+        ``false`` (count), ``failures`` (per failing true anomaly: ``kind``,
+        ``true_chainage_m``, ``reason``) and ``passed`` (bool).
+    """
+    failures: list[dict[str, Any]] = []
+    placed = found = placed_ok = found_ok = 0
+    matched = [(m, True) for m in scored["matches"]] + [(m, False) for m in scored["missed"]]
+    for m, hit in matched:
+        kind = str(m.get("kind"))
+        s_true = _value(m, "true_chainage_m" if hit else "chainage_m")
+        if kind in FOUND_KINDS:
+            found += 1
+            found_ok += hit
+            if not hit:
+                failures.append({"kind": kind, "true_chainage_m": s_true, "reason": "not found"})
+            continue
+        depth_true = _value(m, "true_depth_m" if hit else "depth_m")
+        if kind not in PLACED_KINDS or not depth_true >= min_depth_m:
+            continue
+        placed += 1
+        reasons = _placement_failures(m, hit, chainage_tol_m, clock_tol_deg, depth_tol_m)
+        placed_ok += not reasons
+        if reasons:
+            failures.append({"kind": kind, "true_chainage_m": s_true, "reason": "; ".join(reasons)})
+    n_false = len(scored["false"])
+    return {
+        "chainage_tol_m": chainage_tol_m,
+        "clock_tol_deg": clock_tol_deg,
+        "depth_tol_m": depth_tol_m,
+        "min_depth_m": min_depth_m,
+        "placed": {"required": placed, "passed": placed_ok},
+        "found": {"required": found, "passed": found_ok},
+        "false": n_false,
+        "failures": failures,
+        "passed": not failures and n_false == 0,
+    }
+
+
+def _placement_failures(
+    m: Mapping[str, Any], hit: bool, chainage_tol_m: float, clock_tol_deg: float, depth_tol_m: float
+) -> list[str]:
+    """Why a true wall defect fails the placement tolerances (empty when it passes)."""
+    if not hit:
+        return ["not found"]
+    checks = (
+        ("chainage", _value(m, "chainage_error_m"), chainage_tol_m, "m"),
+        ("clock", _value(m, "clock_error_deg"), clock_tol_deg, "deg"),
+        ("depth", _value(m, "depth_error_m"), depth_tol_m, "m"),
+    )
+    return [
+        f"{name} error {err:+.4g} {unit} beyond {tol:g}" if np.isfinite(err) else f"no {name}"
+        for name, err, tol, unit in checks
+        if not abs(err) <= tol
+    ]

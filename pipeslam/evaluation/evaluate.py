@@ -12,7 +12,8 @@
                   "pieces_rmse_m", "pieces_covered_fraction", "pieces": [...]} | null,
      "anomalies": {"precision", "recall", "f1", "tolerance_m", "true", "reported", "matched",
                    "chainage_rmse_m", "clock_rmse_deg", "depth_rmse_m", "matches": [...],
-                   "missed": [...], "false": [...], "per_kind": {...}, "ends": {...} | null} | null,
+                   "missed": [...], "false": [...], "per_kind": {...}, "ends": {...} | null,
+                   "issue_check": {...}, "trajectory_chainage_rmse_m", "residual_chainage_rmse_m"} | null,
      "consistency": {"poses", "dof", "chi2_95",
                      "unaligned": {"mean_nees", "ratio_to_dof", "median_nees", "fraction_within_95"},
                      "aligned": {... the same, "alignment", "T_align"}} | null,
@@ -24,12 +25,20 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from pipeslam.errors import InputError
-from pipeslam.evaluation.anomalies import match_anomalies
+from pipeslam.evaluation.anomalies import (
+    attribute_to_trajectory,
+    match_anomalies,
+    tolerance_check,
+    trajectory_chainage_shift,
+)
 from pipeslam.evaluation.consistency import nees
 from pipeslam.evaluation.diameter import diameter_errors
 from pipeslam.evaluation.inputs import read_run, read_truth
 from pipeslam.evaluation.trajectory import trajectory_errors
+from pipeslam.types import Trajectory
 
 __all__ = ["evaluate_run"]
 
@@ -61,7 +70,14 @@ def evaluate_run(
         ``run``, ``truth``, ``trajectory`` (see
         :func:`~pipeslam.evaluation.trajectory.trajectory_errors`),
         ``diameter`` (:func:`~pipeslam.evaluation.diameter.diameter_errors`),
-        ``anomalies`` (:func:`~pipeslam.evaluation.anomalies.match_anomalies`),
+        ``anomalies`` (:func:`~pipeslam.evaluation.anomalies.match_anomalies`
+        at ``anomaly_tolerance_m``, with ``issue_check``:
+        :func:`~pipeslam.evaluation.anomalies.tolerance_check` at 5 cm, 20°,
+        2 mm; each match with ``trajectory_shift_m`` and
+        ``residual_chainage_error_m`` from
+        :func:`~pipeslam.evaluation.anomalies.attribute_to_trajectory` and their
+        RMS as ``trajectory_chainage_rmse_m`` / ``residual_chainage_rmse_m``,
+        null with a note when truth.json has no centreline),
         ``consistency`` (:func:`~pipeslam.evaluation.consistency.nees`) and
         ``notes``.  A section is null, with a note saying why, when the run
         lacks what it needs (covariance.npz; report.json's ``diameter`` or
@@ -82,7 +98,9 @@ def evaluate_run(
         notes.append(f"rpe: {trajectory['rpe']['note']}")
     consistency = None
     if est_with_cov is None:
-        notes.append(f"consistency: {run_dir / 'covariance.npz'} not found or all NaN, NEES not computed")
+        notes.append(
+            f"consistency: {run_dir / 'covariance.npz'} not found or all NaN, NEES not computed"
+        )
     else:
         try:
             consistency = nees(est_with_cov, truth_poses, max_dt_s=max_dt_s)
@@ -93,6 +111,8 @@ def evaluate_run(
         notes.append(f"anomalies: {run_dir / 'report.json'} has no 'anomalies', not scored")
     else:
         anomalies = match_anomalies(report["anomalies"], truth["anomalies"], anomaly_tolerance_m)
+        anomalies["issue_check"] = tolerance_check(anomalies)
+        _attribute(anomalies, est, truth_poses, truth, notes, max_dt_s)
         if anomalies["ends"] is not None and anomalies["ends"]["count"]:
             notes.append(
                 f"anomalies: {anomalies['ends']['count']} true 'end' kept out of recall "
@@ -112,3 +132,29 @@ def evaluate_run(
         "consistency": consistency,
         "notes": notes,
     }
+
+
+def _attribute(
+    anomalies: dict[str, Any],
+    est: Trajectory,
+    truth_poses: Trajectory,
+    truth: dict[str, Any],
+    notes: list[str],
+    max_dt_s: float,
+) -> None:
+    """Split each match's chainage error into the trajectory's share and the analysis's (in place)."""
+    line = truth.get("centerline") or {}
+    xyz, s_line = line.get("xyz") or [], line.get("chainage_m") or []
+    anomalies["trajectory_chainage_rmse_m"] = anomalies["residual_chainage_rmse_m"] = None
+    if len(xyz) < 2:
+        notes.append("anomalies: truth.json has no centerline, chainage errors not attributed")
+        return
+    s_true, shift = trajectory_chainage_shift(est, truth_poses, xyz, s_line, max_dt_s=max_dt_s)
+    anomalies["matches"] = attribute_to_trajectory(anomalies["matches"], s_true, shift)
+    for key, out in (
+        ("trajectory_shift_m", "trajectory_chainage_rmse_m"),
+        ("residual_chainage_error_m", "residual_chainage_rmse_m"),
+    ):
+        values = np.array([m[key] for m in anomalies["matches"]], dtype=float)
+        values = values[np.isfinite(values)]
+        anomalies[out] = float(np.sqrt(np.mean(values**2))) if values.size else None

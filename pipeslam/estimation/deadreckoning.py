@@ -87,6 +87,24 @@ def nlerp_quaternions(q0: NDArray, q1: NDArray, w: NDArray) -> NDArray:
     return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
+def _interp_near(t_ns: NDArray[np.int64], times: NDArray[np.int64], values: NDArray) -> NDArray:
+    """``np.interp`` of ``values`` (N,) or (N, C) over ``times`` at ``t_ns``, held outside them.
+
+    Only the samples from just before the earliest to just after the latest
+    query take part (two binary searches), so a query costs the same an hour
+    into a mission as at its start; the numbers are those of ``np.interp``
+    over every sample (the same bracketing pair, converted to float alike).
+    """
+    if not t_ns.size:
+        return np.zeros((0, *values.shape[1:]))
+    lo = max(int(np.searchsorted(times, t_ns.min(), side="left")) - 2, 0)
+    hi = min(int(np.searchsorted(times, t_ns.max(), side="right")) + 2, len(times))
+    x, v = times[lo:hi], values[lo:hi]
+    if v.ndim == 1:
+        return np.interp(t_ns, x, v)
+    return np.column_stack([np.interp(t_ns, x, v[:, i]) for i in range(v.shape[1])])
+
+
 class DeadReckoning:
     """Streaming encoder + IMU dead reckoning in the map frame.
 
@@ -303,7 +321,7 @@ class DeadReckoning:
         self._integrate()
         times = self._enc_t.view
         pos = self._pos.view
-        positions = np.column_stack([np.interp(t_ns, times, pos[:, i]) for i in range(3)])
+        positions = _interp_near(t_ns, times, pos)
         return make_transform(self._orientation_map(t_ns), positions)
 
     def distance_at(self, t_ns: NDArray[np.int64]) -> NDArray[np.float64]:
@@ -311,7 +329,7 @@ class DeadReckoning:
         if self._enc_last_ns is None:
             raise EstimationError("dead reckoning has no encoder sample yet")
         self._convert_encoder()
-        return np.interp(np.atleast_1d(t_ns), self._enc_t.view, self._enc_d.view)
+        return _interp_near(np.atleast_1d(t_ns), self._enc_t.view, self._enc_d.view)
 
     def up_in_base(self, t_ns: int) -> NDArray[np.float64] | None:
         """Gravity's "up" in the base frame at ``t_ns`` from the IMU, or None without IMU."""

@@ -170,3 +170,22 @@ def test_zero_orientation_is_an_estimation_error_naming_its_time() -> None:
     dr.add_encoder(EncoderSample(1_000, 0.0))
     with pytest.raises(EstimationError, match=r"IMU orientation at 5000 ns is not a rotation"):
         dr.poses_at(np.array([1_000]))
+
+
+def test_interpolation_near_the_query_equals_interpolation_over_everything() -> None:
+    """Positions and distances as np.interp over every encoder sample gives them, also outside."""
+    _t, imu, enc, _truth, _ = _circle_mission(3.0, 0.2, 0.4, np.eye(4), rate_hz=50.0)
+    dr = DeadReckoning(np.eye(4))
+    for s_imu, s_enc in zip(imu, enc, strict=True):
+        dr.add_imu(s_imu)
+        dr.add_encoder(s_enc)
+    traj = dr.trajectory()
+    rng = np.random.default_rng(4)
+    span = (enc[0].t_ns - 10**9, enc[-1].t_ns + 10**9)
+    for size in (1, 3, 40):
+        t = np.sort(rng.integers(*span, size=size))
+        full = np.column_stack([np.interp(t, traj.t_ns, traj.positions[:, i]) for i in range(3)])
+        np.testing.assert_array_equal(dr.poses_at(t)[:, :3, 3], full)
+        d = np.interp(t, [s.t_ns for s in enc], [s.distance_m for s in enc])
+        np.testing.assert_array_equal(dr.distance_at(t), d)
+    assert dr.poses_at(np.array([], dtype=np.int64)).shape == (0, 4, 4)

@@ -315,6 +315,15 @@ class AnalysisConfig(_Section):
     joint_min_width_deg: float = Field(
         210.0, gt=0.0, le=360.0, description="a joint gap runs all round: clock it must show on at least"
     )
+    joint_min_excess: float = Field(
+        0.03,
+        gt=0.0,
+        le=1.0,
+        description="outward share above the wall's rate at each view distance, the strongest view left out, at a joint",
+    )
+    joint_view_cell_m: float = Field(
+        0.05, gt=0.0, description="poses closer than this along the pipe count as one view (a standstill is one view)"
+    )
     junction_min_width_deg: float = Field(20.0, gt=0.0)
     junction_min_length_m: float = Field(0.05, gt=0.0)
     junction_min_depth_m: float = Field(0.02, gt=0.0)

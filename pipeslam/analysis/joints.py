@@ -6,8 +6,22 @@ axis instead: over each window of two neighbouring rings, f = the points
 deeper outward than ``t = max(detect_depth_m / 2, 3 σ_point)`` (σ_point the
 robust spread of single points' deviations) over the mean count of one ring
 (so a gap split by a ring edge counts fully).  A clean wall has f ≈ 0 (a 3σ
-tail); a gap as wide as a ring has f ≈ the share of its points past t.  Runs of windows
-with f ≥ ``joint_min_fraction`` that are at most ``joint_max_length_m`` long,
+tail); a gap as wide as a ring has f ≈ the share of its points past t.
+
+Seen from close by (0.3–0.5 m along the pipe, grazing the wall at a forward
+LiDAR's field edge) the clean wall itself returns many points past t, and a
+standstill piles copies of one such view into one ring.  So, when each point's
+viewing pose is known (``view_chainage_m``), a window is judged by its *excess*
+instead: each point's outward indicator minus the wall's outward rate p(d) at its
+view distance d = s − s_view (p: per 2 cm of d, the median over 1 m stretches of
+the survey of the share past t, so the rate comes from the run itself), summed
+over the window with the one view that adds most left out (poses within
+``joint_view_cell_m`` along the pipe are one view) and divided by the mean ring
+count of the rest.  A joint is seen stepping out from several poses; one view's
+pile, however large, then adds nothing.  Windows seen from fewer than
+``_MIN_VIEWS`` views (a ring sensor sees each ring once) keep f.
+Runs of windows with f ≥ ``joint_min_fraction`` (excess ≥ ``joint_min_excess``)
+that are at most ``joint_max_length_m`` long,
 whose outward points fill at least ``joint_min_width_deg`` of the clock (in
 30° sectors) and that lie inside the survey (half a profile step from its
 ends) are joints.  Depth is the median deviation of the outward points (m,
@@ -27,7 +41,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.ndimage import label
+from scipy.ndimage import label, median_filter
 
 from pipeslam.analysis.anomalies import Anomaly
 from pipeslam.analysis.centerline import Centerline
@@ -46,8 +60,16 @@ def detect_joints(
     point_sigma_m: float,
     span_m: tuple[float, float],
     cfg: AnalysisConfig,
+    view_chainage_m: FloatArray | None = None,
 ) -> list[Anomaly]:
-    """Joint gaps along the pipe (see module docstring); ``span_m`` is the surveyed chainage range."""
+    """Joint gaps along the pipe (see module docstring).
+
+    ``chainage_m``, ``clock_deg``, ``deviation_m`` (N,) per map point (m, deg,
+    m with + into the pipe); ``point_sigma_m`` the robust spread of single
+    points' deviations (m); ``span_m`` the surveyed chainage range;
+    ``view_chainage_m`` (N,) or None: the chainage of the pose each point was
+    seen from (m).
+    """
     step = cfg.joint_bin_m
     ok = np.isfinite(deviation_m)
     s, clock, dev = chainage_m[ok], clock_deg[ok], deviation_m[ok]
@@ -68,7 +90,17 @@ def detect_joints(
     centre = s0 + (np.arange(n) + 1.0) * step  # window k spans rings k and k + 1
     margin = 0.5 * cfg.profile_step_m
     inside = (centre > span_m[0] + margin) & (centre < span_m[1] - margin) & (total >= 20)
-    runs, n_runs = label(inside & (frac >= cfg.joint_min_fraction))
+    joint = frac >= cfg.joint_min_fraction
+    details = {"outward_fraction": frac}
+    if view_chainage_m is not None:
+        excess, n_views = _view_excess(ring, n, out, s, view_chainage_m[ok], cfg.joint_view_cell_m)
+        # above the local background (the median over ±2.5 joint lengths): a broad rise is no joint
+        half = round(2.5 * cfg.joint_max_length_m / step)
+        excess = excess - median_filter(excess, size=2 * half + 1, mode="nearest")
+        multi = n_views >= _MIN_VIEWS
+        joint = np.where(multi, excess >= cfg.joint_min_excess, joint)
+        details["outward_excess"] = np.where(multi, excess, np.nan)
+    runs, n_runs = label(inside & joint)
     joints: list[Anomaly] = []
     for k in range(1, n_runs + 1):
         idx = np.flatnonzero(runs == k)
@@ -92,10 +124,66 @@ def detect_joints(
                 width,
                 start,
                 end,
-                {"outward_fraction": float(frac[idx].max())},
+                {
+                    key: float(v[idx][np.isfinite(v[idx])].max())
+                    for key, v in details.items()
+                    if np.isfinite(v[idx]).any()
+                },
             )
         )
     return joints
+
+
+_VIEW_BIN_M = 0.02  # bins of view distance for the wall's outward rate p(d)
+_RATE_STRETCH_M = 1.0  # stretches of the survey over which p(d) is taken, then the median
+_MIN_RATE_POINTS = 50  # points a (stretch, view bin) needs to give a share
+_MIN_VIEW_POINTS = 10  # points a view needs in a window to count as one
+_MIN_VIEWS = 3  # views a window needs to be judged by its excess
+
+
+def _view_excess(
+    ring: NDArray[np.int64],
+    n: int,
+    out: NDArray[np.bool_],
+    s: FloatArray,
+    s_view: FloatArray,
+    cell_m: float,
+) -> tuple[FloatArray, NDArray[np.int64]]:
+    """Per window k (rings k, k + 1): the outward excess over p(view distance) with the
+    view adding most left out, per mean ring count of the rest; and the views seeing it."""
+    d_bin = np.floor((s - s_view) / _VIEW_BIN_M).astype(np.int64)
+    d_bin -= d_bin.min()
+    n_d = int(d_bin.max()) + 1
+    stretch = np.floor((s - s.min()) / _RATE_STRETCH_M).astype(np.int64)
+    key = stretch * n_d + d_bin
+    size = (int(stretch.max()) + 1) * n_d
+    count = np.bincount(key, minlength=size).reshape(-1, n_d).astype(float)
+    n_out = np.bincount(key, weights=out.astype(float), minlength=size).reshape(-1, n_d)
+    share = np.where(count >= _MIN_RATE_POINTS, n_out / np.maximum(count, 1.0), np.nan)
+    seen = np.isfinite(share).any(axis=0)
+    rate = np.full(n_d, float(n_out.sum() / count.sum()))  # bins no stretch fills: the mean rate
+    rate[seen] = np.nanmedian(share[:, seen], axis=0)
+    excess = out - rate[d_bin]
+    view = np.floor(s_view / cell_m).astype(np.int64)
+    view -= view.min()
+    n_v = int(view.max()) + 1
+    window = np.concatenate([ring, ring - 1])  # each point is in windows ring and ring − 1
+    keep = (window >= 0) & (window < n)
+    cell, inv = np.unique(
+        window[keep] * n_v + np.concatenate([view, view])[keep], return_inverse=True
+    )
+    c_count = np.bincount(inv).astype(float)
+    c_excess = np.bincount(inv, weights=np.concatenate([excess, excess])[keep])
+    c_window = cell // n_v
+    total = np.bincount(c_window, weights=c_count, minlength=n)
+    summed = np.bincount(c_window, weights=c_excess, minlength=n)
+    n_views = np.bincount(c_window[c_count >= _MIN_VIEW_POINTS], minlength=n)
+    order = np.lexsort((-c_excess, c_window))  # per window, the view adding most excess first
+    first = order[np.searchsorted(c_window[order], np.arange(n)).clip(0, len(order) - 1)]
+    top = c_window[first] == np.arange(n)
+    summed -= np.where(top, c_excess[first], 0.0)
+    total -= np.where(top, c_count[first], 0.0)
+    return summed / np.maximum(0.5 * total, 1.0), n_views
 
 
 def _clock_of(v: FloatArray, up: FloatArray, right: FloatArray) -> float:

@@ -187,7 +187,15 @@ def analyze(products: RunProducts, config: PipeslamConfig) -> PipeAnalysis:
     )
     mask, sigma = passes.mask, passes.sigma
     joints = detect_joints(
-        wc.chainage_m, wc.clock_deg, deviation, passes.point_sigma, survey_span(grid), cfg
+        wc.chainage_m,
+        wc.clock_deg,
+        deviation,
+        passes.point_sigma,
+        survey_span(grid),
+        cfg,
+        None  # each point's viewing pose, as chainage: a standstill's pile is one view
+        if products.point_pose_index is None
+        else project_points(cl, positions).chainage_m[products.point_pose_index],
     )
     openings = [(a.start_m, a.end_m) for a in wall if a.kind == "junction"]
     joints = [

@@ -7,6 +7,7 @@ import pytest
 
 from pipeslam.analysis import analyze
 from pipeslam.analysis.anomalies import label_wrapped
+from pipeslam.analysis.joints import detect_joints
 from pipeslam.analysis.synthetic import SyntheticDefect, make_pipe_cloud
 from pipeslam.config import PipeslamConfig
 
@@ -120,3 +121,32 @@ def test_open_end_only_where_the_view_stops_short_of_the_reach(length, travel, r
         assert len(found) == 1 and found[0].chainage_m == pytest.approx(length, abs=0.05)
     else:
         assert found == []
+
+
+def _near_biased_wall(rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+    """A clean 6 m wall seen by poses every 0.1 m from 0.3 … 1.5 m behind each point; views
+    nearer than 0.5 m put 30 % of their points 6 mm outward (the grazing bias).  A standstill
+    at 2.6 m adds ten times the points of one near view on 2.90 … 2.92 m; a real 1 cm gap at
+    4.50 m shows 40 % of its points 6 mm outward from every view."""
+    s = np.concatenate([rng.uniform(0.0, 6.0, 240_000), rng.uniform(2.90, 2.92, 8_000)])
+    pile = np.arange(len(s)) >= 240_000
+    d = np.where(pile, s - 2.6, rng.uniform(0.3, 1.5, len(s)))
+    view = np.round((s - d) / 0.1) * 0.1
+    dev = rng.normal(0.0, 0.001, len(s))
+    gap = (s >= 4.50) & (s < 4.51)
+    outward = np.where(s - view < 0.5, rng.random(len(s)) < 0.3, False)
+    outward |= gap & (rng.random(len(s)) < 0.4)
+    dev[outward] -= 0.006
+    return s, rng.uniform(0.0, 360.0, len(s)), dev, view
+
+
+def test_a_standstill_pile_of_near_views_is_no_joint_a_gap_seen_from_many_is():
+    cfg = PipeslamConfig().analysis
+    s, clock, dev, view = _near_biased_wall(np.random.default_rng(3))
+    by_share = detect_joints(s, clock, dev, 0.001, (0.0, 6.0), cfg)
+    # the per-point share counts the pile: a false joint beside the real one
+    assert sorted(round(j.chainage_m, 1) for j in by_share) == [2.9, 4.5]
+    by_view = detect_joints(s, clock, dev, 0.001, (0.0, 6.0), cfg, view)
+    assert len(by_view) == 1 and by_view[0].chainage_m == pytest.approx(4.505, abs=0.01)
+    assert by_view[0].details["outward_excess"] >= cfg.joint_min_excess
+    assert by_view[0].depth_m == pytest.approx(-0.006, abs=0.0015)

@@ -288,7 +288,7 @@ class _Stitch:
 
 
 def analyze_mission(
-    products: RunProducts, config: PipeslamConfig, *, window_m: float = 25.0, overlap_m: float = 3.0
+    products: RunProducts, config: PipeslamConfig, *, window_m: float = 15.0, overlap_m: float = 3.0
 ) -> PipeAnalysis:
     """:func:`analyze`, in windows of ``window_m`` (+ ``overlap_m`` each side) for a long map.
 

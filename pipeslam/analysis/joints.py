@@ -16,7 +16,7 @@ instead: each point's outward indicator minus the wall's outward rate p(d) at it
 view distance d = s − s_view (p: per 2 cm of d, the median over 1 m stretches of
 the survey of the share past t, so the rate comes from the run itself), summed
 over the window with the one view that adds most left out (poses within
-``joint_view_cell_m`` along the pipe are one view) and divided by the mean ring
+``joint_view_cell_m`` apart along the pipe, chained, are one view) and divided by the mean ring
 count of the rest.  A joint is seen stepping out from several poses; one view's
 pile, however large, then adds nothing.  Windows seen from fewer than
 ``_MIN_VIEWS`` views (a ring sensor sees each ring once) keep f.
@@ -164,9 +164,11 @@ def _view_excess(
     rate = np.full(n_d, float(n_out.sum() / count.sum()))  # bins no stretch fills: the mean rate
     rate[seen] = np.nanmedian(share[:, seen], axis=0)
     excess = out - rate[d_bin]
-    view = np.floor(s_view / cell_m).astype(np.int64)
-    view -= view.min()
-    n_v = int(view.max()) + 1
+    # views: viewing chainages chained while consecutive ones are < cell_m apart (a standstill is one)
+    stops = np.unique(s_view)
+    chain = np.concatenate([[0], np.cumsum(np.diff(stops) >= cell_m)])
+    view = chain[np.searchsorted(stops, s_view)]
+    n_v = int(chain[-1]) + 1
     window = np.concatenate([ring, ring - 1])  # each point is in windows ring and ring − 1
     keep = (window >= 0) & (window < n)
     cell, inv = np.unique(

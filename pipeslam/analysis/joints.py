@@ -15,10 +15,12 @@ viewing pose is known (``view_chainage_m``), a window is judged by its *excess*
 instead: each point's outward indicator minus the wall's outward rate p(d) at its
 view distance d = s − s_view (p: per 2 cm of d, the median over 1 m stretches of
 the survey of the share past t, so the rate comes from the run itself), summed
-over the window with the one view that adds most left out (poses within
-``joint_view_cell_m`` apart along the pipe, chained, are one view) and divided by the mean ring
-count of the rest.  A joint is seen stepping out from several poses; one view's
-pile, however large, then adds nothing.  Windows seen from fewer than
+over the window with the one view that adds most left out (viewing poses less
+than ``joint_view_cell_m`` apart along the pipe, chained, are one view), divided
+by the mean ring count of the rest, less the median of that over ±2.5
+``joint_max_length_m`` (a broad rise, such as a deposit's edge, is no gap).  A
+joint is seen stepping out from several poses; one view's pile, however large,
+then adds nothing.  Windows seen from fewer than
 ``_MIN_VIEWS`` views (a ring sensor sees each ring once) keep f.
 Runs of windows with f ≥ ``joint_min_fraction`` (excess ≥ ``joint_min_excess``)
 that are at most ``joint_max_length_m`` long,

@@ -83,7 +83,7 @@ analysis: {profile_step_m: 0.1, station_step_m: 0.05, centerline_slice_m: null, 
   noise_factor: 5.0, region_factor: 2.5, min_component_cells: 3, obstacle_min_slope: 1.0,
   dent_max_width_deg: 120.0, deposit_min_length_m: 0.3, deposit_clock_tolerance_deg: 60.0,
   joint_max_length_m: 0.04, joint_bin_m: 0.01, joint_min_fraction: 0.25, joint_min_width_deg: 210.0,
-  joint_min_excess: 0.03, joint_view_cell_m: 0.05, junction_min_width_deg: 20.0, junction_min_length_m: 0.05,
+  joint_min_excess: 0.04, joint_view_cell_m: 0.05, junction_min_width_deg: 20.0, junction_min_length_m: 0.05,
   junction_min_depth_m: 0.02, bend_min_angle_deg: 5.0, segment_max_length_m: 3.0,
   bend_min_curvature_per_m: 0.05, bend_window_m: null, end_min_travel_m: 0.2}
 report:

@@ -316,7 +316,7 @@ class AnalysisConfig(_Section):
         210.0, gt=0.0, le=360.0, description="a joint gap runs all round: clock it must show on at least"
     )
     joint_min_excess: float = Field(
-        0.03,
+        0.04,
         gt=0.0,
         le=1.0,
         description="outward share above the wall's rate at each view distance, the strongest view left out, at a joint",

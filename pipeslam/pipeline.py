@@ -96,13 +96,13 @@ def _estimate_baseline(method: str, mission_path: Path, config: PipeslamConfig, 
             method="odometry", mode="batch", sensor=sensor,  # type: ignore[arg-type]
             trajectory=trajectory, points_map=points, point_pose_index=index, notes=notes,
         )
-    if sensor != "lidar":
-        raise EstimationError(f"--method {method} needs a LiDAR stream; {mission_path} has none")
-    scans = _sensor_records(mission_path, config, "lidar")
+    if sensor == "none":
+        raise EstimationError(f"--method {method} needs a LiDAR or laser-ring stream; {mission_path} has none")
+    records = _sensor_records(mission_path, config, sensor)  # ring frames are stacked into scans
     if method == "kiss-icp":
         first = dead_reckoning.poses_at(np.array([dead_reckoning.trajectory().t_ns[0]]))[0]
-        return run_kiss_icp(scans, config, T_map_base0=level_first_pose(first))
-    return run_two_step(scans, dead_reckoning.poses_at, config)
+        return run_kiss_icp(records, config, T_map_base0=level_first_pose(first), poses_at=dead_reckoning.poses_at)
+    return run_two_step(records, dead_reckoning.poses_at, config)
 
 
 def _estimate_graph(

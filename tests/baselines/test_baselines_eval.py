@@ -139,3 +139,18 @@ def test_ring_inputs_name_their_errors(ring_mission):
         scan_source(records, config)
     with pytest.raises(ConfigError, match="frames_per_scan 4, stride 5"):
         next(ring_scans(records, dead_reckoning.poses_at, config, frames_per_scan=4, stride=5))
+
+
+@pytest.mark.parametrize("method", ["kiss-icp", "two-step"])
+def test_run_mission_dispatches_ring_missions_to_the_baselines(method, tmp_path):
+    """``pipeslam run --method kiss-icp|two-step`` on a ring bag: the rings are stacked into scans."""
+    from pipeslam.pipeline import resolve_config, run_mission
+
+    # 0.5 m of travel: over less, two-step's map collapses along the pipe and the analysis has no axis
+    scenario = sim_module.load_scenario("pirate", [*SHORT, "robot.travel_m=0.5"])
+    mission = sim_module.write_simulation(scenario, tmp_path / "mission", seed=9)
+    products = run_mission(mission, resolve_config(mission), tmp_path / "run", method=method)
+    assert products.sensor == "ring"
+    assert (tmp_path / "run" / "trajectory.tum").is_file()
+    scores = evaluate_run(tmp_path / "run", mission)
+    assert scores["trajectory"]["matched_poses"] == len(products.trajectory) > 5

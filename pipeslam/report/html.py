@@ -21,7 +21,7 @@ from pipeslam.io.atomic import write_text
 from pipeslam.report import plots
 from pipeslam.report.runfiles import RunFiles, load_run
 
-__all__ = ["SECTION_IDS", "rebuild_report", "render_html"]
+__all__ = ["SECTION_IDS", "clock_text", "rebuild_report", "render_html"]
 
 SECTION_IDS = (
     "summary",
@@ -56,10 +56,13 @@ def _img(b64: str, alt: str) -> str:
     return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{b64}">'
 
 
-def _clock_text(deg: float) -> str:
-    hours = (deg / 30.0) % 12
-    h = int(hours) or 12
-    return f"{h}:{round((hours % 1) * 60) % 60:02d}"
+def clock_text(deg: float) -> str:
+    """``clock_deg`` (0 at 12 o'clock, clockwise looking along travel; 30° an hour) as ``"h:mm"``.
+
+    Rounded to the minute first, so 179.99° reads 6:00, not 5:00.
+    """
+    minutes = round(deg * 2.0) % 720  # 720 minutes a turn: 2 per degree
+    return f"{minutes // 60 or 12}:{minutes % 60:02d}"
 
 
 _DETAILS = (
@@ -81,7 +84,7 @@ def _anomaly_rows(anomalies: list[dict[str, Any]]) -> str:
         )
         rows.append(
             f"<tr><td class=l>{a['kind']}</td><td>{a['chainage_m']:.3f}</td><td>{a['clock_deg']:.0f} "
-            f"({_clock_text(a['clock_deg'])})</td><td>{_mm(a['depth_m'])}</td><td>{a['length_m']:.3f}</td>"
+            f"({clock_text(a['clock_deg'])})</td><td>{_mm(a['depth_m'])}</td><td>{a['length_m']:.3f}</td>"
             f"<td>{a.get('width_deg', 0):.0f}</td><td class=l>{extra}</td></tr>"
         )
     head = (

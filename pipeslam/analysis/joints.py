@@ -20,8 +20,11 @@ than ``joint_view_cell_m`` apart along the pipe, chained, are one view), divided
 by the mean ring count of the rest, less the median of that over ±2.5
 ``joint_max_length_m`` (a broad rise, such as a deposit's edge, is no gap).  A
 joint is seen stepping out from several poses; one view's pile, however large,
-then adds nothing.  Windows seen from fewer than
-``_MIN_VIEWS`` views (a ring sensor sees each ring once) keep f.
+then adds nothing.  Windows seen from fewer than ``_MIN_VIEWS`` views keep f
+where that is how the map was seen (the median window has fewer views: a ring
+sensor sees each ring once); on a map whose views overlap they are not judged
+(the survey's ends, a stretch only a standstill saw: the demo's start showed a
+false 5 mm gap there by f).
 Runs of windows with f ≥ ``joint_min_fraction`` (excess ≥ ``joint_min_excess``)
 that are at most ``joint_max_length_m`` long,
 whose outward points fill at least ``joint_min_width_deg`` of the clock (in
@@ -100,7 +103,14 @@ def detect_joints(
         half = round(2.5 * cfg.joint_max_length_m / step)
         excess = excess - median_filter(excess, size=2 * half + 1, mode="nearest")
         multi = n_views >= _MIN_VIEWS
-        joint = np.where(multi, excess >= cfg.joint_min_excess, joint)
+        overlapping = bool(inside.any()) and float(np.median(n_views[inside])) >= _MIN_VIEWS
+        if overlapping:
+            # a map whose views overlap (a forward LiDAR): a window seen from fewer views lies
+            # where the survey thins (its ends, one standstill's view), and its point share is
+            # the very pile the excess discounts, so it is not judged at all
+            joint = multi & (excess >= cfg.joint_min_excess)
+        else:  # each ring seen about once (a ring sensor): the point share is all there is
+            joint = np.where(multi, excess >= cfg.joint_min_excess, joint)
         details["outward_excess"] = np.where(multi, excess, np.nan)
     runs, n_runs = label(inside & joint)
     joints: list[Anomaly] = []

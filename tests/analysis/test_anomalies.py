@@ -150,3 +150,24 @@ def test_a_standstill_pile_of_near_views_is_no_joint_a_gap_seen_from_many_is():
     assert len(by_view) == 1 and by_view[0].chainage_m == pytest.approx(4.505, abs=0.01)
     assert by_view[0].details["outward_excess"] >= cfg.joint_min_excess
     assert by_view[0].depth_m == pytest.approx(-0.006, abs=0.0015)
+
+
+def test_a_pile_seen_by_one_view_where_the_survey_thins_is_no_joint():
+    """On a map whose views overlap, a stretch only one standstill saw (here the survey's start:
+    8000 points on 0.40 … 0.42 m, all from a pose at 0.0, 30 % of them 6 mm outward) is not
+    judged by its point share, which alone would call it a joint; the real gap still is one."""
+    cfg = PipeslamConfig().analysis
+    rng = np.random.default_rng(5)
+    s, clock, dev, view = _near_biased_wall(rng)
+    keep = s >= 0.6
+    s_pile = rng.uniform(0.40, 0.42, 8_000)
+    dev_pile = rng.normal(0.0, 0.001, len(s_pile)) - 0.006 * (rng.random(len(s_pile)) < 0.3)
+    s = np.concatenate([s[keep], s_pile])
+    clock = np.concatenate([clock[keep], rng.uniform(0.0, 360.0, len(s_pile))])
+    dev = np.concatenate([dev[keep], dev_pile])
+    view = np.concatenate([view[keep], np.zeros(len(s_pile))])
+    assert 0.4 in {
+        round(j.chainage_m, 1) for j in detect_joints(s, clock, dev, 0.001, (0.0, 6.0), cfg)
+    }
+    found = detect_joints(s, clock, dev, 0.001, (0.0, 6.0), cfg, view)
+    assert len(found) == 1 and found[0].chainage_m == pytest.approx(4.505, abs=0.01)

@@ -31,7 +31,7 @@ from pipeslam.cylinder import cylinder_residuals, fit_cylinder
 from pipeslam.errors import EstimationError
 from pipeslam.products import PieceEstimate
 
-__all__ = ["Segment", "build_segments", "mission_diameter"]
+__all__ = ["Segment", "build_segments", "mission_diameter", "residual_sums"]
 
 FloatArray = NDArray[np.floating[Any]]
 _MAX_FIT_POINTS = 20000
@@ -191,8 +191,25 @@ def build_segments(
                         {"fit_rmse_m": fit.rmse_m, "fit_points": float(len(pick))},
                     )
             segs.append(seg)
+    e2, n, m = residual_sums(segs, points_map, chainage_m, clean)
+    rmse = float(np.sqrt(e2 / (n - 5 * m))) if n > 5 * m else float("nan")
+    return segs, rmse, notes
+
+
+def residual_sums(
+    segments: list[Segment],
+    points_map: FloatArray,
+    chainage_m: FloatArray,
+    clean: NDArray[np.bool_],
+) -> tuple[float, int, int]:
+    """Σ e², point count and number of straight segments of the clean points' cylinder residuals.
+
+    ``e = ‖(P − P₀) × d‖ − R`` against each straight segment's axis for the
+    ``clean`` points whose ``chainage_m`` lies in it; the mission's σ0 is
+    ``√(Σe² / (n − 5m))`` (five parameters a cylinder).
+    """
     e2, n, m = 0.0, 0, 0
-    for seg in segs:
+    for seg in segments:
         if seg.kind != "straight" or seg.axis_point is None or seg.axis_direction is None:
             continue
         inside = clean & (chainage_m >= seg.start_m) & (chainage_m < seg.end_m)
@@ -200,8 +217,7 @@ def build_segments(
             points_map[inside], seg.axis_point, seg.axis_direction, seg.diameter_m / 2
         )
         e2, n, m = e2 + float(np.sum(e**2)), n + int(inside.sum()), m + 1
-    rmse = float(np.sqrt(e2 / (n - 5 * m))) if n > 5 * m else float("nan")
-    return segs, rmse, notes
+    return e2, n, m
 
 
 def mission_diameter(segments: list[Segment]) -> tuple[float, float]:

@@ -38,9 +38,8 @@ from pipeslam.analysis.deviation import SliceSections, WallGrid
 from pipeslam.analysis.harmonics import HarmonicFit
 from pipeslam.analysis.pipeline import PipeAnalysis, analyze
 from pipeslam.analysis.profile import Profile
-from pipeslam.analysis.segments import Segment, mission_diameter
+from pipeslam.analysis.segments import Segment, mission_diameter, residual_sums
 from pipeslam.config import PipeslamConfig
-from pipeslam.cylinder import cylinder_residuals
 from pipeslam.errors import ConfigError, EstimationError
 from pipeslam.products import RunProducts
 from pipeslam.types import Trajectory
@@ -98,22 +97,6 @@ def _shifted(item: Any, offset: float) -> Any:
     if hasattr(item, "chainage_m"):
         fields["chainage_m"] = item.chainage_m + offset
     return dataclasses.replace(item, **fields)
-
-
-def _residual_sums(
-    segments: list[Segment], points: FloatArray, chainage: FloatArray, clean: NDArray[np.bool_]
-) -> tuple[float, int, int]:
-    """Σ e², points and straight segments of the cylinder residuals (window-local chainage)."""
-    e2, n, m = 0.0, 0, 0
-    for seg in segments:
-        if seg.kind != "straight" or seg.axis_point is None or seg.axis_direction is None:
-            continue
-        inside = clean & (chainage >= seg.start_m) & (chainage < seg.end_m)
-        e = cylinder_residuals(
-            points[inside], seg.axis_point, seg.axis_direction, seg.diameter_m / 2
-        )
-        e2, n, m = e2 + float(np.sum(e**2)), n + int(inside.sum()), m + 1
-    return e2, n, m
 
 
 _GRID_FIELDS = ("deviation_m", "smoothed_m", "sharp_m", "support", "count")
@@ -208,7 +191,7 @@ class _Stitch:
         self.anomalies += [_shifted(x, off) for x in a.anomalies if lo <= x.chainage_m + off < hi]
         mine = [s for s in a.segments if lo <= 0.5 * (s.start_m + s.end_m) + off < hi]
         clean = ~a.anomalous
-        for i, v in enumerate(_residual_sums(mine, window.points_map, a.coords.chainage_m, clean)):
+        for i, v in enumerate(residual_sums(mine, window.points_map, a.coords.chainage_m, clean)):
             self.residuals[i] += v
         self.segments += [_shifted(s, off) for s in mine]
         self.sigmas.append(a.noise_sigma_m)

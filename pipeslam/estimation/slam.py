@@ -170,7 +170,6 @@ class PipeSlam:
 
             self._ring = RingFrontend(config)
             self._bucket = _RingBucket()
-            self._T_base_ring = config.ring.extrinsic.T_base_sensor
         else:
             raise EstimationError(f"unknown sensor {sensor!r}: expected lidar or ring")
 

@@ -10,7 +10,12 @@ estimator gives NEES ~ χ²₆: mean 6, and 95 % of the poses below
 The aligned variant first moves the whole estimate by the rigid transform
 ``A`` (truth map ← estimated map) that minimises ``Σᵢ NEESᵢ`` — the
 maximum-likelihood gauge, so that a global offset of the map frame is
-forgiven but nothing else.  Gauss–Newton from the positions' Umeyama fit:
+forgiven but nothing else.
+
+Per direction (:func:`nees_by_direction`), ``eᵢ² / Pᵢᵢ`` of each tangent
+component is a one-degree-of-freedom NEES (mean 1 when consistent): it says
+which of roll, pitch, yaw, along (base x), lateral (base y) or vertical
+(base z) carries a dishonest σ, where the full NEES only says that one does.  Gauss–Newton from the positions' Umeyama fit:
 with ``T'ᵢ = Exp(η) A T_est,i``, ``eᵢ(η) ≈ eᵢ − Bᵢ η`` where
 ``Bᵢ = Ad(T_true,i⁻¹)`` (first order, the right Jacobian of ``eᵢ`` taken as I),
 so ``η = (Σ Bᵢᵀ Pᵢ⁻¹ Bᵢ)⁻¹ Σ Bᵢᵀ Pᵢ⁻¹ eᵢ``.  A plain position fit would be
@@ -33,13 +38,14 @@ from pipeslam.evaluation.trajectory import align_se3
 from pipeslam.geometry import invert, skew, so3_log
 from pipeslam.types import Trajectory
 
-__all__ = ["adjoint", "gauge_alignment", "nees", "nees_values", "se3_log"]
+__all__ = ["DIRECTIONS", "adjoint", "gauge_alignment", "nees", "nees_by_direction", "nees_values", "se3_log"]
 
 FloatArray = NDArray[np.float64]
 DOF = 6
 CONFIDENCE = 0.95
 GAUGE_ITERATIONS = 20
 GAUGE_STEP_TOL = 1e-12
+DIRECTIONS = ("roll", "pitch", "yaw", "along", "lateral", "vertical")  # base-frame [rx ry rz tx ty tz]
 
 
 def se3_log(T: FloatArray) -> FloatArray:
@@ -108,6 +114,25 @@ def nees_values(T_est: FloatArray, T_true: FloatArray, cov: FloatArray) -> Float
     return np.sum(y**2, axis=1)
 
 
+def nees_by_direction(T_est: FloatArray, T_true: FloatArray, cov: FloatArray) -> FloatArray:
+    """One-dof NEES (N, 6) of each tangent component: ``e_c² / P_cc`` with ``e = Log(T_est⁻¹ T_true)``.
+
+    ``T_est``, ``T_true`` (N, 4, 4) ``T_map_base``; ``cov`` (N, 6, 6) in the
+    base-frame order ``[rx ry rz tx ty tz]`` (:data:`DIRECTIONS`).  Each
+    column averages 1 for a consistent estimate; ``k`` for a variance ``k``
+    times too small in that direction.  The columns need not sum to the full
+    NEES: that one also weighs the correlations.
+
+    Raises
+    ------
+    InputError
+        When a covariance is not symmetric positive definite.
+    """
+    _cholesky(cov)
+    e = se3_log(invert(T_est) @ T_true)
+    return np.asarray(e**2 / np.einsum("nii->ni", cov), dtype=float)
+
+
 def _cholesky(cov: FloatArray) -> FloatArray:
     """Lower Cholesky factors (N, 6, 6) of the symmetrised covariances; InputError naming the first bad one."""
     finite = np.all(np.isfinite(cov), axis=(1, 2))
@@ -153,7 +178,8 @@ def nees(est: Trajectory, truth: Trajectory, *, max_dt_s: float = 0.01) -> dict[
     dict
         ``poses``, ``dof`` (6), ``chi2_95`` (the bound), and ``unaligned`` /
         ``aligned`` each with ``mean_nees``, ``ratio_to_dof``, ``median_nees``
-        and ``fraction_within_95``.
+        and ``fraction_within_95``; ``unaligned`` also ``by_direction``, the
+        mean one-dof NEES per :data:`DIRECTIONS` name (:func:`nees_by_direction`).
 
     Raises
     ------
@@ -169,6 +195,7 @@ def nees(est: Trajectory, truth: Trajectory, *, max_dt_s: float = 0.01) -> dict[
     T_true = truth.T_map_base[assoc.idx_truth]
     cov = est.covariance[assoc.idx_est]
     values = nees_values(T_est, T_true, cov)
+    by_direction = nees_by_direction(T_est, T_true, cov).mean(axis=0)
     T_init, _ = align_se3(assoc.evo_est, assoc.evo_truth)
     T_align = gauge_alignment(T_est, T_true, cov, T_init)
     bound = float(chi2.ppf(CONFIDENCE, DOF))
@@ -178,6 +205,7 @@ def nees(est: Trajectory, truth: Trajectory, *, max_dt_s: float = 0.01) -> dict[
         "poses": len(assoc),
         "dof": DOF,
         "chi2_95": bound,
-        "unaligned": _summary(values, bound),
+        "unaligned": _summary(values, bound)
+        | {"by_direction": dict(zip(DIRECTIONS, map(float, by_direction), strict=True))},
         "aligned": aligned,
     }

@@ -9,6 +9,7 @@ from eval_fixtures import make_truth, subsample
 
 from pipeslam.errors import InputError
 from pipeslam.evaluation import gauge_alignment, nees, nees_values, se3_log
+from pipeslam.evaluation.consistency import DIRECTIONS, nees_by_direction
 from pipeslam.types import Trajectory
 
 N_POSES = 2000
@@ -120,3 +121,20 @@ def test_non_finite_covariance_is_named() -> None:
     broken = Trajectory(t_ns=truth.t_ns, T_map_base=truth.T_map_base, covariance=cov)
     with pytest.raises(InputError, match="covariance of pose 7 is not finite"):
         nees(broken, truth)
+
+
+def test_nees_by_direction_names_the_overconfident_direction() -> None:
+    rng = np.random.default_rng(8)
+    truth = make_truth(duration_s=N_POSES / 100.0 - 0.01)
+    cov = random_covariances(rng, len(truth))
+    est = perturbed(truth, cov, rng)
+    shrink = np.ones(6)
+    shrink[3] = 0.5  # the along σ claimed half the true one: that column averages 4, the others 1
+    claimed = cov * np.outer(shrink, shrink)
+    by_dir = nees_by_direction(est.T_map_base, truth.T_map_base, claimed).mean(axis=0)
+    tol = 4.0 * np.sqrt(2.0 / N_POSES)  # a one-dof NEES has variance 2
+    expected = np.array([1.0, 1.0, 1.0, 4.0, 1.0, 1.0])
+    assert np.all(np.abs(by_dir - expected) <= tol * expected), by_dir
+    res = nees(Trajectory(t_ns=est.t_ns, T_map_base=est.T_map_base, covariance=claimed), truth)
+    assert list(res["unaligned"]["by_direction"]) == list(DIRECTIONS)
+    assert res["unaligned"]["by_direction"]["along"] == pytest.approx(by_dir[3], rel=1e-12)

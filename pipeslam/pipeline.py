@@ -24,12 +24,14 @@ from pipeslam.errors import EstimationError, InputError
 from pipeslam.estimation.deadreckoning import DeadReckoning
 from pipeslam.estimation.odometry_map import dead_reckoned_map
 from pipeslam.estimation.slam import PipeSlam
-from pipeslam.io import find_mission_config, open_mission, resolve_mission_path
+from pipeslam.io import Mission, find_mission_config, open_mission, resolve_mission_path
 from pipeslam.io.atomic import write_text
+from pipeslam.memory import release_free_memory
 from pipeslam.outputs import write_trajectory_outputs
 from pipeslam.products import RunProducts
 from pipeslam.progress import track
 from pipeslam.report import write_run_outputs
+from pipeslam.report.outputs import write_unanalysed_outputs
 from pipeslam.types import EncoderSample, ImuSample, LidarScan, Message, RingFrame, Role
 
 __all__ = ["METHODS", "estimate", "resolve_config", "run_mission"]
@@ -40,34 +42,34 @@ Method = Literal["pipeslam", "odometry", "kiss-icp", "two-step"]
 METHODS: tuple[str, ...] = ("pipeslam", "odometry", "kiss-icp", "two-step")
 
 
-def resolve_config(mission: Path, files: Iterable[Path] = (), overrides: Iterable[str] = ()) -> PipeslamConfig:
+def resolve_config(
+    mission: Path, files: Iterable[Path] = (), overrides: Iterable[str] = ()
+) -> PipeslamConfig:
     """The run's configuration: defaults < the mission's own mission.yaml < files < overrides."""
     base = find_mission_config(Path(mission)) or {}
     return load_config(files, overrides, base=base)
 
 
-def _sensor_of(mission_path: Path, config: PipeslamConfig) -> str:
+def _sensor_of(mission: Mission) -> str:
     """``"lidar"``, ``"ring"`` or ``"none"``: the exteroceptive stream the mission carries."""
-    with open_mission(mission_path, config) as mission:
-        roles = {s.role for s in mission.streams if s.count > 0}
+    roles = {s.role for s in mission.streams if s.count > 0}
     return "lidar" if Role.LIDAR in roles else "ring" if Role.RING in roles else "none"
 
 
 def _messages_with_progress(
-    mission_path: Path, config: PipeslamConfig, roles: set[Role], what: str = "reading mission"
+    mission: Mission, roles: set[Role], what: str = "reading mission"
 ) -> Iterator[Message]:
-    with open_mission(mission_path, config) as mission:
-        total = sum(s.count for s in mission.streams if s.role in roles)
-        if total == 0:
-            found = ", ".join(f"{s.topic} ({s.msgtype})" for s in mission.streams) or "no streams"
-            raise InputError(f"{mission_path}: no usable stream for this method (found {found})")
-        yield from track(mission.messages(roles), what, total=total)
+    total = sum(s.count for s in mission.streams if s.role in roles)
+    if total == 0:
+        found = ", ".join(f"{s.topic} ({s.msgtype})" for s in mission.streams) or "no streams"
+        raise InputError(f"{mission.path}: no usable stream for this method (found {found})")
+    yield from track(mission.messages(roles), what, total=total)
 
 
-def _dead_reckoning(mission_path: Path, config: PipeslamConfig) -> DeadReckoning:
+def _dead_reckoning(mission: Mission, config: PipeslamConfig) -> DeadReckoning:
     """One pass over the IMU and encoder streams."""
     dead_reckoning = DeadReckoning(config.imu.extrinsic.T_base_sensor)
-    for msg in _messages_with_progress(mission_path, config, {Role.IMU, Role.ENCODER}, "dead reckoning"):
+    for msg in _messages_with_progress(mission, {Role.IMU, Role.ENCODER}, "dead reckoning"):
         if isinstance(msg.record, ImuSample):
             dead_reckoning.add_imu(msg.record)
         elif isinstance(msg.record, EncoderSample):
@@ -76,37 +78,56 @@ def _dead_reckoning(mission_path: Path, config: PipeslamConfig) -> DeadReckoning
     return dead_reckoning
 
 
-def _sensor_records(mission_path: Path, config: PipeslamConfig, sensor: str) -> Iterator[LidarScan | RingFrame]:
+def _sensor_records(mission: Mission, sensor: str) -> Iterator[LidarScan | RingFrame]:
     role = Role.LIDAR if sensor == "lidar" else Role.RING
-    for msg in _messages_with_progress(mission_path, config, {role}, f"{sensor} frames"):
+    for msg in _messages_with_progress(mission, {role}, f"{sensor} frames"):
         yield msg.record  # type: ignore[misc]
 
 
-def _estimate_baseline(method: str, mission_path: Path, config: PipeslamConfig, sensor: str) -> RunProducts:
+def _estimate_baseline(
+    method: str, mission: Mission, config: PipeslamConfig, sensor: str
+) -> RunProducts:
     """``odometry`` (dead reckoning, with its map), ``kiss-icp`` or ``two-step``."""
-    dead_reckoning = _dead_reckoning(mission_path, config)
+    dead_reckoning = _dead_reckoning(mission, config)
     if method == "odometry":
         trajectory = dead_reckoning.trajectory()
         points, index = np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
         if sensor != "none":
-            records = _sensor_records(mission_path, config, sensor)
+            records = _sensor_records(mission, sensor)
             points, index = dead_reckoned_map(records, dead_reckoning, config, trajectory.t_ns)
-        notes = [] if dead_reckoning.has_imu else ["no IMU stream: the path is a straight line along the first heading"]
+        notes = (
+            []
+            if dead_reckoning.has_imu
+            else ["no IMU stream: the path is a straight line along the first heading"]
+        )
         return RunProducts(
-            method="odometry", mode="batch", sensor=sensor,  # type: ignore[arg-type]
-            trajectory=trajectory, points_map=points, point_pose_index=index, notes=notes,
+            method="odometry",
+            mode="batch",
+            sensor=sensor,  # type: ignore[arg-type]
+            trajectory=trajectory,
+            points_map=points,
+            point_pose_index=index,
+            notes=notes,
         )
     if sensor == "none":
-        raise EstimationError(f"--method {method} needs a LiDAR or laser-ring stream; {mission_path} has none")
-    records = _sensor_records(mission_path, config, sensor)  # ring frames are stacked into scans
+        raise EstimationError(
+            f"--method {method} needs a LiDAR or laser-ring stream; {mission.path} has none"
+        )
+    records = _sensor_records(mission, sensor)  # ring frames are stacked into scans
     if method == "kiss-icp":
         first = dead_reckoning.poses_at(np.array([dead_reckoning.trajectory().t_ns[0]]))[0]
-        return run_kiss_icp(records, config, T_map_base0=level_first_pose(first), poses_at=dead_reckoning.poses_at)
+        return run_kiss_icp(
+            records, config, T_map_base0=level_first_pose(first), poses_at=dead_reckoning.poses_at
+        )
     return run_two_step(records, dead_reckoning.poses_at, config)
 
 
 def _estimate_graph(
-    messages: Iterable[Message], config: PipeslamConfig, mode: str, sensor: str, realtime: bool = False
+    messages: Iterable[Message],
+    config: PipeslamConfig,
+    mode: str,
+    sensor: str,
+    realtime: bool = False,
 ) -> RunProducts:
     """Feed the graph estimator; with ``realtime``, at the sensors' own pace.
 
@@ -144,7 +165,7 @@ def _estimate_graph(
     products.keyframe_cpu_s = np.asarray(cpu)
     if realtime and latencies:
         lat = np.asarray(latencies)
-        kept_up = bool(np.percentile(lat, 99) < 0.1 and lat[-min(len(lat), 20):].mean() < 0.5)
+        kept_up = bool(np.percentile(lat, 99) < 0.1 and lat[-min(len(lat), 20) :].mean() < 0.5)
         products.notes.append(
             f"real-time replay: keyframe latency median {np.median(lat) * 1e3:.1f} ms, "
             f"p99 {np.percentile(lat, 99) * 1e3:.1f} ms, max {lat.max() * 1e3:.1f} ms; "
@@ -166,22 +187,24 @@ def estimate(
 
     ``realtime`` replays the mission at sensor rate (``--mode online --realtime``).
     """
-    mission_path = resolve_mission_path(Path(mission))
-    start = time.perf_counter()
-    sensor = _sensor_of(mission_path, config)
-    if method == "pipeslam" and sensor != "none":
-        roles = {Role.IMU, Role.ENCODER, Role.LIDAR if sensor == "lidar" else Role.RING}
-        products = _estimate_graph(
-            _messages_with_progress(mission_path, config, roles), config, mode, sensor, realtime
-        )
-    elif method == "pipeslam":
-        products = _estimate_baseline("odometry", mission_path, config, sensor)
-        products.method = "pipeslam"
-        products.notes.append("no LiDAR or ring stream: the estimate is encoder + IMU dead reckoning")
-    elif method in METHODS:
-        products = _estimate_baseline(method, mission_path, config, sensor)
-    else:
+    if method not in METHODS:
         raise EstimationError(f"--method {method}: expected one of {', '.join(METHODS)}")
+    start = time.perf_counter()
+    with open_mission(resolve_mission_path(Path(mission)), config) as opened:  # opened once
+        sensor = _sensor_of(opened)
+        if method == "pipeslam" and sensor != "none":
+            roles = {Role.IMU, Role.ENCODER, Role.LIDAR if sensor == "lidar" else Role.RING}
+            products = _estimate_graph(
+                _messages_with_progress(opened, roles), config, mode, sensor, realtime
+            )
+        elif method == "pipeslam":
+            products = _estimate_baseline("odometry", opened, config, sensor)
+            products.method = "pipeslam"
+            products.notes.append(
+                "no LiDAR or ring stream: the estimate is encoder + IMU dead reckoning"
+            )
+        else:
+            products = _estimate_baseline(method, opened, config, sensor)
     products.mode = mode
     products.runtime_s = time.perf_counter() - start
     return products
@@ -200,14 +223,37 @@ def run_mission(
 
     A long map is analysed in overlapping windows along the pipe
     (:func:`~pipeslam.analysis.windows.analyze_mission`), so the analysis's
-    memory stays bounded whatever the mission's length.
+    memory stays bounded whatever the mission's length.  Per-point arrays
+    that no later stage reads are released as soon as they are done with
+    (``point_sigma_m`` before the analysis, ``point_pose_index`` after it):
+    the returned products do not hold them.
+
+    Raises :class:`EstimationError` (after writing the trajectory,
+    covariance, keyframes and map.ply with unknown deviations, and a
+    report.json naming the failure) when the map cannot be analysed, e.g. a
+    baseline whose trajectory collapsed.
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    write_text(out_dir / "config.yaml", f"# resolved config of the run on {mission}\n" + config_to_yaml(config))
+    write_text(
+        out_dir / "config.yaml",
+        f"# resolved config of the run on {mission}\n" + config_to_yaml(config),
+    )
     products = estimate(mission, config, method=method, mode=mode, realtime=realtime)
-    if len(products.points_map):
-        write_run_outputs(out_dir, products, analyze_mission(products, config), config)
-    else:
+    if not len(products.points_map):
         write_trajectory_outputs(out_dir, products)
+        return products
+    products.point_sigma_m = None  # read by no analysis stage and in no output file
+    try:
+        analysis = analyze_mission(products, config)
+    except (EstimationError, InputError) as err:
+        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
+        write_unanalysed_outputs(out_dir, products, config, reason)
+        raise EstimationError(
+            f"{out_dir}: the {products.method} map of {len(products.points_map)} points could not be "
+            f"analysed ({reason}); trajectory.tum, covariance.npz and map.ply are written"
+        ) from err
+    products.point_pose_index = None  # the analysis was its last reader
+    release_free_memory()  # the analysis windows' freed heap, before the output files
+    write_run_outputs(out_dir, products, analysis, config)
     return products

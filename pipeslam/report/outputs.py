@@ -13,7 +13,12 @@
 | ``config.yaml`` | the resolved configuration |
 | ``report.html`` | rendered from the files above (:func:`pipeslam.report.html.rebuild_report`) |
 
-Every file is written atomically (:mod:`pipeslam.io.atomic`).
+Every file is written atomically (:mod:`pipeslam.io.atomic`), the estimate's
+(trajectory, covariance, keyframes) first and the map last but the report:
+the clouds are streamed in chunks with their colours computed per chunk
+(:mod:`pipeslam.report.clouds`), so writing adds ~70 MB whatever the map's
+size.  A run whose analysis failed still gets its estimate's files and a
+map with unknown (NaN) deviations (:func:`write_unanalysed_outputs`).
 """
 
 from __future__ import annotations
@@ -31,10 +36,10 @@ from pipeslam.config import PipeslamConfig, config_to_yaml
 from pipeslam.io.atomic import atomic_write, write_json, write_text
 from pipeslam.io.tum import write_tum
 from pipeslam.products import RunProducts
-from pipeslam.report.clouds import deviation_colors, write_las, write_pcd, write_ply
+from pipeslam.report.clouds import colouring, write_las, write_pcd, write_ply
 from pipeslam.report.html import rebuild_report
 
-__all__ = ["report_dict", "write_run_outputs"]
+__all__ = ["report_dict", "write_run_outputs", "write_unanalysed_outputs"]
 
 _SECTION_KINDS = ("dent", "obstacle", "deposit", "joint_gap", "junction")
 
@@ -134,48 +139,85 @@ def _wall_arrays(
     return out
 
 
+def _estimate_files(out: Path, products: RunProducts, config: PipeslamConfig) -> list[Path]:
+    """trajectory.tum, covariance.npz (NaN where the method has none), keyframes.npz, config.yaml."""
+    traj = products.trajectory
+    cov = traj.covariance if traj.covariance is not None else np.full((len(traj), 6, 6), np.nan)
+    weak = products.weak_information
+    return [
+        write_tum(out / "trajectory.tum", traj),
+        _npz(out / "covariance.npz", t=traj.t_ns.astype(float) * 1e-9, cov=cov),
+        _npz(
+            out / "keyframes.npz",
+            t_ns=traj.t_ns,
+            T_map_base=traj.T_map_base,
+            covariance=cov,
+            weak_information=weak if weak is not None else np.zeros((0, 6)),
+        ),
+        write_text(out / "config.yaml", config_to_yaml(config)),
+    ]
+
+
+def _cloud_files(
+    out: Path, products: RunProducts, deviation_m: np.ndarray, config: PipeslamConfig
+) -> list[Path]:
+    """map.ply and the extra formats, streamed with their colours computed per chunk."""
+    colour = colouring(config.report.colormap, config.report.deviation_range_m)
+    writers = {"ply": write_ply, "pcd": write_pcd, "las": write_las}
+    return [
+        writers[fmt](out / f"map.{fmt}", products.points_map, deviation_m, colour)
+        for fmt in ("ply", *config.report.extra_cloud_formats)
+    ]
+
+
 def write_run_outputs(
     out_dir: Path | str, products: RunProducts, analysis: PipeAnalysis, config: PipeslamConfig
 ) -> list[Path]:
     """Write every output file of a run into ``out_dir`` (created) and return their paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    traj = products.trajectory
-    n = len(traj)
-    cov = traj.covariance if traj.covariance is not None else np.full((n, 6, 6), np.nan)
-    rgb = deviation_colors(
-        analysis.deviation_m, config.report.colormap, config.report.deviation_range_m
-    )
+    colouring(config.report.colormap, config.report.deviation_range_m)  # a bad key fails first
     cl = analysis.centerline
-    paths = [
+    paths = _estimate_files(out, products, config)
+    paths += [
         write_json(out / "report.json", report_dict(products, analysis)),
-        write_tum(out / "trajectory.tum", traj),
-        _npz(out / "covariance.npz", t=traj.t_ns.astype(float) * 1e-9, cov=cov),
-        write_ply(out / "map.ply", products.points_map, analysis.deviation_m, rgb),
         _csv(out / "profile.csv", PROFILE_COLUMNS, analysis.profile.table()),
         _csv(
             out / "centerline.csv",
             ("chainage_m", "x", "y", "z", "tx", "ty", "tz", "ux", "uy", "uz", "radius_m"),
             np.column_stack([cl.chainage_m, cl.points_map, cl.tangent, cl.up, cl.radius_m]),
         ),
-        _npz(
-            out / "keyframes.npz",
-            t_ns=traj.t_ns,
-            T_map_base=traj.T_map_base,
-            covariance=cov,
-            weak_information=(
-                products.weak_information
-                if products.weak_information is not None
-                else np.zeros((0, 6))
-            ),
-        ),
         _npz(out / "wall.npz", **_wall_arrays(products, analysis, config)),
-        write_text(out / "config.yaml", config_to_yaml(config)),
     ]
-    writers = {"pcd": write_pcd, "las": write_las}
-    for fmt in config.report.extra_cloud_formats:
-        paths.append(
-            writers[fmt](out / f"map.{fmt}", products.points_map, analysis.deviation_m, rgb)
-        )
+    paths += _cloud_files(out, products, analysis.deviation_m, config)
     paths.append(rebuild_report(out))
     return paths
+
+
+def write_unanalysed_outputs(
+    out_dir: Path | str, products: RunProducts, config: PipeslamConfig, reason: str
+) -> list[Path]:
+    """The files of a run whose analysis failed: the estimate's, map.ply (NaN deviations), report.json.
+
+    report.json holds the run's figures (poses, distance, runtime, points),
+    its notes and ``analysis_error`` = ``reason``; there is no profile,
+    anomaly or report.html, since there is no analysis to draw them from.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    traj = products.trajectory
+    paths = _estimate_files(out, products, config)
+    report = {
+        "poses": len(traj),
+        "distance_m": traj.distance_m,
+        "runtime_s": products.runtime_s,
+        "mode": products.mode,
+        "method": products.method,
+        "sensor": products.sensor,
+        "points": len(products.points_map),
+        "analysis_error": reason,
+        "notes": list(products.notes),
+    }
+    paths.append(write_json(out / "report.json", report))
+    unknown = np.full(len(products.points_map), np.nan, dtype=np.float32)
+    return paths + _cloud_files(out, products, unknown, config)

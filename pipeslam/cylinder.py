@@ -61,6 +61,7 @@ BoolArray = NDArray[np.bool_]
 
 _GATE_K = 3.0  # inlier gate: |e/σᵢ| < k · robust scale
 _MAX_GATE_ROUNDS = 30
+_INEXACT_STEPS = 2  # LM iterations per gate round until the gate settles
 _SETTLED_FRACTION = 1e-3  # the gate has settled when it changes fewer inliers than this
 _MAD_TO_SIGMA = 1.4826
 
@@ -182,6 +183,24 @@ def _residuals_jacobian(p_fit: FloatArray, x: FloatArray) -> tuple[FloatArray, F
     scale = -vd / rho  # ∂ρ/∂d = −(v·d) v/ρ, projected on ∂d/∂φ and ∂d/∂θ
     J[:, 3] = scale * along[:, 1]
     J[:, 4] = scale * along[:, 2]
+    return rho - radius, J
+
+
+def _axis_residuals_jacobian(p_fit: FloatArray, radius: float) -> tuple[FloatArray, FloatArray]:
+    """:func:`_residuals_jacobian` at ``x = (0, 0, R, 0, 0)``, the re-centred frame of :func:`_lm_local`.
+
+    There ``d = e_x``, ``∂d/∂φ = e_y``, ``∂d/∂θ = e_z`` and ``u = (0, y, z)``, so with
+    ``ρ = √(y² + z²)``: ``J = [−y/ρ, −z/ρ, −1, −x y/ρ, −x z/ρ]`` (the same values, a
+    few passes over the points instead of a dozen).
+    """
+    x, y, z = p_fit[:, 0], p_fit[:, 1], p_fit[:, 2]
+    rho = np.maximum(np.sqrt(y * y + z * z), 1e-12)
+    J = np.empty((len(p_fit), 5))
+    np.divide(-y, rho, out=J[:, 0])
+    np.divide(-z, rho, out=J[:, 1])
+    J[:, 2] = -1.0
+    np.multiply(x, J[:, 0], out=J[:, 3])
+    np.multiply(x, J[:, 1], out=J[:, 4])
     return rho - radius, J
 
 
@@ -317,7 +336,7 @@ def _lm_local(
     lam = 1e-3
     T = axis_frame(point, direction)
     x = np.array([0.0, 0.0, radius, 0.0, 0.0])
-    e, J = _residuals_jacobian(_to_fit(points, T), x)
+    e, J = _axis_residuals_jacobian(_to_fit(points, T), radius)
     cost = float(np.sum(weights * e**2))
     for iteration in range(1, max_iterations + 1):
         A = J.T @ (weights[:, None] * J)
@@ -329,7 +348,7 @@ def _lm_local(
             d_new = T[:3, :3] @ _direction(x_new[3], x_new[4])
             T_new = axis_frame(p0, d_new)
             x_try = np.array([0.0, 0.0, x_new[2], 0.0, 0.0])
-            e_new, J_new = _residuals_jacobian(_to_fit(points, T_new), x_try)
+            e_new, J_new = _axis_residuals_jacobian(_to_fit(points, T_new), float(x_new[2]))
             cost_new = float(np.sum(weights * e_new**2))
             if cost_new <= cost or lam > 1e10:
                 break
@@ -407,7 +426,8 @@ def fit_cylinder(
         Allowed radii (m); hypotheses outside are discarded and a result outside raises.
     robust : bool
         Iterate inlier gating ``|eᵢ/σᵢ| < 3 ŝ`` (``ŝ`` = 1.4826 × median over the inliers)
-        until it changes fewer than 0.1 % of the inliers; otherwise one solve over all
+        until it changes fewer than 0.1 % of the inliers (first after solves of two LM
+        steps, then until it holds after full solves); otherwise one solve over all
         points with ``w > 0``.
     max_iterations : int
         Levenberg–Marquardt iterations per solve.
@@ -435,22 +455,28 @@ def fit_cylinder(
     else:
         point, d, radius = _unpack_init(init)
     inliers = _gate(p, w, w > 0, point, d, radius) if robust else w > 0
-    total, converged, settled = 0, False, not robust
-    for _ in range(_MAX_GATE_ROUNDS if robust else 1):
+    # the gate first settles on inexact solves (a few LM steps each), then rounds of
+    # exact solves confirm it: the same end condition at a fraction of the LM work
+    total, converged, settled, exact = 0, False, not robust, not robust
+    rounds = np.zeros(2, dtype=int)  # inexact, exact
+    while rounds[int(exact)] < (_MAX_GATE_ROUNDS if robust else 1):
+        rounds[int(exact)] += 1
         if np.count_nonzero(inliers) < 6:
             raise EstimationError(
                 f"only {np.count_nonzero(inliers)} points fit the cylinder; need 6"
             )
         point, d, radius, iterations, converged = _lm_local(
-            p[inliers], w[inliers], point, d, radius, max_iterations
+            p[inliers], w[inliers], point, d, radius, max_iterations if exact else _INEXACT_STEPS
         )
         total += iterations
         if not robust:
             break
         gated = _gate(p, w, inliers, point, d, radius)
-        if np.count_nonzero(gated != inliers) <= _SETTLED_FRACTION * np.count_nonzero(inliers):
+        quiet = np.count_nonzero(gated != inliers) <= _SETTLED_FRACTION * np.count_nonzero(inliers)
+        if quiet and exact:
             settled = True
             break
+        exact = exact or quiet or rounds[0] == _MAX_GATE_ROUNDS
         inliers = gated
     converged = converged and settled
     if radius_range is not None and not radius_range[0] <= radius <= radius_range[1]:

@@ -27,7 +27,23 @@ from pipeslam.errors import InputError
 from ._common import Kernel
 from .cylinder import make_cylinder_factor
 
-__all__ = ["make_ring_factor", "ring_point_sigmas"]
+__all__ = ["make_ring_factor", "ring_point_sigmas", "ring_point_sigmas_rank1"]
+
+
+def _wall_normals(p: np.ndarray, T_base_axis: gtsam.Pose3 | None) -> np.ndarray:
+    """Unit wall normals (N, 3) in the base frame of points ``p`` (N, 3) about the guessed axis."""
+    if T_base_axis is None:
+        R_ba, t_ba = np.eye(3), np.zeros(3)
+    else:
+        R_ba, t_ba = T_base_axis.rotation().matrix(), T_base_axis.translation()
+    q = (p - t_ba) @ R_ba
+    q[:, 0] = 0.0
+    rho = np.sqrt(q[:, 1] ** 2 + q[:, 2] ** 2)
+    if np.any(rho < 1e-9):
+        raise InputError(
+            "ring points_base has a point on the pipe axis: its wall normal is undefined"
+        )
+    return (q / rho[:, None]) @ R_ba.T
 
 
 def ring_point_sigmas(
@@ -55,21 +71,43 @@ def ring_point_sigmas(
             f"ring points_base (N, 3) and covariances_base (N, 3, 3) disagree: "
             f"got {p.shape} and {cov.shape}"
         )
-    if T_base_axis is None:
-        R_ba, t_ba = np.eye(3), np.zeros(3)
-    else:
-        R_ba, t_ba = T_base_axis.rotation().matrix(), T_base_axis.translation()
-    q = (p - t_ba) @ R_ba
-    radial = q.copy()
-    radial[:, 0] = 0.0
-    rho = np.linalg.norm(radial, axis=1)
-    if np.any(rho < 1e-9):
-        raise InputError(
-            "ring points_base has a point on the pipe axis: its wall normal is undefined"
-        )
-    n = (radial / rho[:, None]) @ R_ba.T
+    n = _wall_normals(p, T_base_axis)
     var = np.einsum("ni,nij,nj->n", n, cov, n)
     return np.sqrt(np.maximum(var, min_sigma_m**2))
+
+
+def ring_point_sigmas_rank1(
+    points_base: ArrayLike,
+    gradients_base: ArrayLike,
+    sigma_rc_px: float,
+    T_base_axis: gtsam.Pose3 | None = None,
+    *,
+    min_sigma_m: float = 1e-5,
+) -> np.ndarray:
+    """:func:`ring_point_sigmas` of the triangulation's rank-1 covariances ``Σᵢ = σ_rc²·gᵢgᵢᵀ``.
+
+    Then ``nᵀΣn = σ_rc²·(n·g)²``, so ``σᵢ = max(σ_rc·|nᵢ·gᵢ|, min_sigma_m)`` (N,) m
+    without forming the (N, 3, 3) covariances.
+
+    Parameters
+    ----------
+    points_base : array-like, shape (N, 3)
+        Triangulated ring points in the base frame (m).
+    gradients_base : array-like, shape (N, 3)
+        ``gᵢ = ∂Pᵢ/∂r_c`` in the base frame (m/px).
+    sigma_rc_px : float
+        1-σ noise of the image radius r_c (px).
+    T_base_axis : gtsam.Pose3, optional
+        Guessed pipe axis frame in the base frame; base x through the origin if omitted.
+    """
+    p = np.asarray(points_base, dtype=float)
+    g = np.asarray(gradients_base, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3 or g.shape != p.shape:
+        raise InputError(
+            f"ring points_base (N, 3) and gradients_base (N, 3) disagree: got {p.shape} and {g.shape}"
+        )
+    n = _wall_normals(p, T_base_axis)
+    return np.maximum(sigma_rc_px * np.abs((n * g).sum(axis=1)), min_sigma_m)
 
 
 def make_ring_factor(

@@ -10,7 +10,7 @@ the keyframe's middle frame through the dead reckoning::
 
 Each point's wall-normal noise ``σᵢ = σ_rc·|n̂ᵢ·gᵢ|`` (``gᵢ = ∂P/∂r_c`` in the
 base frame) is taken along the wall normal of a guessed pipe axis (the last
-fitted axis, :func:`pipeslam.factors.ring.ring_point_sigmas`).
+fitted axis, :func:`pipeslam.factors.ring.ring_point_sigmas_rank1`).
 
 The keyframe's cylinder fit needs far fewer points than the map: its
 axis-line factor is limited by the frames' misregistration and the sigma
@@ -41,7 +41,7 @@ from numpy.typing import NDArray
 
 from pipeslam.cylinder import CylinderFit
 from pipeslam.errors import InputError, PipeslamError
-from pipeslam.factors.ring import ring_point_sigmas
+from pipeslam.factors.ring import ring_point_sigmas_rank1
 from pipeslam.frontend.ring import RingBatch, RingFrontend
 from pipeslam.frontend.ring_keyframe_fit import fit_ring_keyframe
 from pipeslam.geometry import invert
@@ -98,19 +98,24 @@ def build_ring_keyframe(
         return None
     T_base_ring = frontend.T_base_ring
     R_br, t_br = T_base_ring[:3, :3], T_base_ring[:3, 3]
-    frame_of = np.nonzero(keep)[0]
     points_base = batch.points_ring[keep] @ R_br.T + t_br  # (M, 3) in each frame's base
     g_base = batch.gradient[keep] @ R_br.T
-    cov = frontend.settings.sigma_rc_px**2 * g_base[:, :, None] * g_base[:, None, :]
+    sigma_rc = frontend.settings.sigma_rc_px
     try:
-        sigma = ring_point_sigmas(points_base, cov, T_base_axis_guess, min_sigma_m=_SIGMA_FLOOR_M)
+        sigma = ring_point_sigmas_rank1(
+            points_base, g_base, sigma_rc, T_base_axis_guess, min_sigma_m=_SIGMA_FLOOR_M
+        )
     except InputError:  # a point on the guessed axis: the guess is wrong, fall back to base x
-        sigma = ring_point_sigmas(points_base, cov, min_sigma_m=_SIGMA_FLOOR_M)
+        sigma = ring_point_sigmas_rank1(points_base, g_base, sigma_rc, min_sigma_m=_SIGMA_FLOOR_M)
     t_kf = int(batch.t_ns[len(batch) // 2])
     T_map_kf = poses_at(np.array([t_kf], dtype=np.int64))[0]
-    T_kf_frames = invert(T_map_kf) @ poses_at(batch.t_ns)  # (F, 4, 4)
-    R, t = T_kf_frames[frame_of, :3, :3], T_kf_frames[frame_of, :3, 3]
-    points_kf = np.einsum("mij,mj->mi", R, points_base) + t
+    # (F, 4, 4): each frame's ring frame in the keyframe's base frame
+    T_kf_ring = invert(T_map_kf) @ poses_at(batch.t_ns) @ T_base_ring
+    # one (N, 3) × (3, 3) product per frame, then the kept points (NaN rows are dropped by `keep`)
+    points_kf = (
+        np.matmul(batch.points_ring, T_kf_ring[:, :3, :3].transpose(0, 2, 1))
+        + T_kf_ring[:, None, :3, 3]
+    )[keep]
     wall = batch.wall[keep]
     n_wall = int(wall.sum())
     stride = -(-n_wall // frontend.settings.keyframe_fit_max_points)  # ceil

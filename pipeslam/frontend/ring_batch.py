@@ -3,7 +3,8 @@
 The recipe of :meth:`pipeslam.frontend.ring.RingFrontend.process`, vectorised
 over F frames × N image angles (no loop over frames or points):
 
-1. centre-correct and triangulate all radii (:func:`triangulate_with_gradient`);
+1. centre-correct all radii, put each row in ring order and triangulate
+   (:func:`~pipeslam.frontend.ring_triangulation.triangulate_corrected`);
    a frame with fewer than ``min_valid_points`` valid points is skipped;
 2. a RANSAC circle per frame in the y–z plane (band: the wall band floor or
    k σ of the points' radial noise), its algebraic refit as the start;
@@ -33,7 +34,11 @@ from numpy.typing import NDArray
 from pipeslam.config import RingFrontendConfig
 from pipeslam.frontend.ring_batch_fit import batch_circles, fit_walls, wall_residuals_batch
 from pipeslam.frontend.ring_batch_reflections import reject_reflections_batch, ring_order
-from pipeslam.frontend.ring_triangulation import RingCalibration, triangulate_with_gradient
+from pipeslam.frontend.ring_triangulation import (
+    RingCalibration,
+    centre_correct,
+    triangulate_corrected,
+)
 from pipeslam.types import RingFrame
 
 __all__ = ["RingBatch", "process_frames"]
@@ -106,15 +111,20 @@ def process_frames(
     """
     s = settings
     radii, angles = _stack(frames)
-    points, grad, valid, theta = triangulate_with_gradient(radii, angles, calib)
+    r_c, theta = centre_correct(radii, angles, calib.center_px)
+    valid = np.isfinite(r_c) & (r_c > calib.r_p)
     laser = np.isfinite(radii).any(axis=1)
     counts = {"frames": len(frames), "skipped_no_laser": int((~laser).sum()), "points_invalid": 0}
     counts["points_invalid"] = int((np.isfinite(radii) & ~valid).sum())
     n_valid = valid.sum(axis=1)
     keep = laser & (n_valid >= s.min_valid_points)
     counts["skipped_few_points"] = int((laser & ~keep).sum())
-    points, grad, valid, theta = points[keep], grad[keep], valid[keep], theta[keep]
+    r_c, theta, valid = r_c[keep], theta[keep], valid[keep]
     t_ns = np.array([f.t_ns for f in frames], dtype=np.int64)[keep]
+    # ring order first, so the triangulation writes its (F, N, 3) arrays in their final order
+    order = ring_order(theta, valid)
+    r_c, theta = np.take_along_axis(r_c, order, axis=1), np.take_along_axis(theta, order, axis=1)
+    points, grad, valid = triangulate_corrected(r_c, theta, calib)
     if not len(t_ns):
         empty = np.zeros(valid.shape, dtype=bool)
         counts.update(fits=0, fits_failed=0, points_valid=0, points_reflection=0, points_inward=0)
@@ -132,10 +142,6 @@ def process_frames(
             np.zeros(valid.shape, np.intp),
         )
         return batch, history, counts
-    order = ring_order(theta, valid)
-    points = np.take_along_axis(points, order[..., None], axis=1)
-    grad = np.take_along_axis(grad, order[..., None], axis=1)
-    valid = np.take_along_axis(valid, order, axis=1)
     n_valid = valid.sum(axis=1)
     counts["points_valid"] = int(n_valid.sum())
     safe = np.where(valid[..., None], points, 0.0)
@@ -169,7 +175,7 @@ def process_frames(
     new_history = np.concatenate([history, final])[-max(s.history_frames, 1) :]
     batch = RingBatch(
         t_ns,
-        np.where(valid[..., None], points, np.nan),
+        points,  # NaN where not valid (triangulate_corrected)
         grad,
         valid,
         wall,

@@ -52,14 +52,19 @@ def wall_residuals_batch(p: FloatArray, points: FloatArray) -> FloatArray:
     return rho - p[..., 4:5]
 
 
-def _residuals_jacobian(p: FloatArray, points: FloatArray) -> tuple[FloatArray, FloatArray]:
+def _residuals_jacobian_rows(p: FloatArray, points: FloatArray, J: FloatArray) -> FloatArray:
+    """Residuals e (F, N) of ``points`` (F, N, 3) against walls ``p`` (F, 5); fills ``J`` (F, 5, N).
+
+    ``J[:, i]`` is the i-th Jacobian column for every point (module docstring),
+    laid out row-wise so that ``J·W·Jᵀ`` is one contiguous batched product.
+    """
     rho, n_y, n_z, s, k = _geometry(p, points)
-    J = np.empty((*rho.shape, 5))
-    J[..., 0], J[..., 1] = -n_y, -n_z
-    J[..., 2] = -s * n_y * k[..., 0:1]
-    J[..., 3] = -s * n_z * k[..., 1:2]
-    J[..., 4] = -1.0
-    return rho - p[..., 4:5], J
+    np.negative(n_y, out=J[:, 0])
+    np.negative(n_z, out=J[:, 1])
+    np.multiply(s * n_y, -k[:, 0:1], out=J[:, 2])
+    np.multiply(s * n_z, -k[:, 1:2], out=J[:, 3])
+    J[:, 4] = -1.0
+    return rho - p[:, 4:5]
 
 
 def fit_walls(
@@ -77,7 +82,9 @@ def fit_walls(
     weighs against the ring's own noise, as in :func:`~pipeslam.frontend.ring_fit.fit_ring`).
     The wall is nearly linear in p near a circle's start (the prior bounds
     the weak tilt of a centred ring), so plain steps converge in a few
-    iterations; no damping.
+    iterations; no damping.  Each step solves ``(JᵀWJ/s² + Λ)δ = −(JᵀWe/s² + Λ(p − p̄))``
+    with the Jacobian held as (F, 5, N) rows, so the normal equations are
+    one contiguous batched matrix product.
 
     Parameters
     ----------
@@ -89,21 +96,22 @@ def fit_walls(
     iterations : Gauss–Newton steps.
     """
     p = p0.copy()
+    F, N = weights.shape
     dof = np.maximum(weights.sum(axis=1) - 5.0, 1.0)
     info = np.zeros(5)
     info[2:4] = 1.0 / tilt_prior_sigma_rad**2
     mean = np.zeros(5)
     mean[2:4] = tilt_prior_rad
+    H_prior = np.diag(info) + 1e-12 * np.eye(5)
+    J = np.empty((F, 5, N))
     for _ in range(iterations):
-        e, J = _residuals_jacobian(p, points)
+        e = _residuals_jacobian_rows(p, points, J)
         we = weights * e
         s2 = np.maximum((we * e).sum(axis=1) / dof, _S2_FLOOR)
-        Jw = J * (weights / s2[:, None])[..., None]
-        H = np.matmul(Jw.transpose(0, 2, 1), J) + np.diag(info)
-        g = np.matmul(J.transpose(0, 2, 1), (we / s2[:, None])[..., None])[..., 0] + info * (
-            p - mean
-        )
-        p = p - np.linalg.solve(H + 1e-12 * np.eye(5), g[..., None])[..., 0]
+        Jw = J * (weights / s2[:, None])[:, None, :]
+        H = np.matmul(Jw, J.transpose(0, 2, 1)) + H_prior
+        g = np.matmul(Jw, e[..., None])[..., 0] + info * (p - mean)
+        p = p - np.linalg.solve(H, g[..., None])[..., 0]
     return p
 
 
@@ -149,11 +157,11 @@ def batch_circles(
     cy_b, cz_b, r_b = cy[np.arange(F), best], cz[np.arange(F), best], r[np.arange(F), best]
     dev_all = np.abs(np.hypot(y - cy_b[:, None], z - cz_b[:, None]) - r_b[:, None])
     inliers = (dev_all < band_m[:, None]) & valid & (n_valid >= 3)[:, None]
-    w = inliers.astype(float)
-    A = np.stack([2.0 * y, 2.0 * z, np.ones_like(y)], axis=-1)
-    Aw = A * w[..., None]
-    M = np.matmul(Aw.transpose(0, 2, 1), A) + 1e-12 * np.eye(3)
-    sol = np.linalg.solve(M, np.matmul(Aw.transpose(0, 2, 1), (y * y + z * z)[..., None]))[..., 0]
+    # (F, 3, N) rows, so the normal equations are one contiguous batched product
+    A = np.stack([2.0 * y, 2.0 * z, np.ones_like(y)], axis=1)
+    Aw = A * inliers[:, None, :]
+    M = np.matmul(Aw, A.transpose(0, 2, 1)) + 1e-12 * np.eye(3)
+    sol = np.linalg.solve(M, np.matmul(Aw, (y * y + z * z)[..., None]))[..., 0]
     centre = sol[:, :2]
     radius = np.sqrt(np.maximum(sol[:, 2] + (centre * centre).sum(-1), 0.0))
     return centre, radius, inliers

@@ -39,6 +39,7 @@ __all__ = [
     "RingCalibration",
     "centre_correct",
     "triangulate",
+    "triangulate_corrected",
     "triangulate_with_covariance",
     "triangulate_with_gradient",
 ]
@@ -125,6 +126,18 @@ def triangulate_with_gradient(
     image angles θ (S,) rad.
     """
     r_c, theta = centre_correct(radii_px, angles_rad, calib.center_px)
+    points, g, valid = triangulate_corrected(r_c, theta, calib)
+    return points, g, valid, theta
+
+
+def triangulate_corrected(
+    r_c: FloatArray, theta: FloatArray, calib: RingCalibration
+) -> tuple[FloatArray, FloatArray, BoolArray]:
+    """:func:`triangulate_with_gradient` of radii already centre-corrected (:func:`centre_correct`).
+
+    ``r_c`` and ``theta`` of any equal shape (S,); returns ``points_ring`` (S, 3) m,
+    ``g = ∂P/∂r_c`` (S, 3) m/px (both NaN where invalid) and ``valid`` (S,).
+    """
     r_p = calib.r_p
     valid = np.isfinite(r_c) & (r_c > r_p)
     denom = np.where(valid, r_c - r_p, np.nan)
@@ -135,7 +148,7 @@ def triangulate_with_gradient(
     dx = -x / denom
     drho = -x * r_p / (calib.focal_px * denom)
     g = np.stack([dx, drho * cos_t, drho * sin_t], axis=-1)
-    return points, g, valid, theta
+    return points, g, valid
 
 
 def triangulate_with_covariance(

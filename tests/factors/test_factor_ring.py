@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from pipe_problem import make_problem
 from pipeslam.factors import A, R, X, make_ring_factor, ring_point_sigmas
+from pipeslam.factors.ring import ring_point_sigmas_rank1
 
 from pipeslam.errors import InputError
 
@@ -35,6 +36,29 @@ def test_sigmas_are_frame_invariant() -> None:
     np.testing.assert_allclose(
         ring_point_sigmas(pts2, cov2, T), ring_point_sigmas(pts, cov), rtol=1e-10
     )
+
+
+def test_rank1_sigmas_equal_the_full_covariance_ones() -> None:
+    """σᵢ from gradients gᵢ equals √(nᵀΣn) with Σ = σ_rc²·g gᵀ, with and without an axis guess."""
+    rng = np.random.default_rng(42)
+    pts = rng.normal(size=(50, 3))
+    g = rng.normal(size=(50, 3)) * 1e-3
+    sigma_rc = 0.3
+    cov = sigma_rc**2 * g[:, :, None] * g[:, None, :]
+    T = gtsam.Pose3(gtsam.Rot3.Expmap(rng.normal(size=3) * 0.2), rng.normal(size=3) * 0.01)
+    for guess in (None, T):
+        np.testing.assert_allclose(
+            ring_point_sigmas_rank1(pts, g, sigma_rc, guess, min_sigma_m=1e-9),
+            ring_point_sigmas(pts, cov, guess, min_sigma_m=1e-9),
+            rtol=1e-10,
+        )
+    # a gradient along the wall (normal component 0) gets the floor
+    flat = ring_point_sigmas_rank1(
+        np.array([[0.1, 0.05, 0.0]]), np.array([[1e-3, 0.0, 0.0]]), sigma_rc
+    )
+    np.testing.assert_allclose(flat, [1e-5])
+    with pytest.raises(InputError, match=r"ring points_base \(N, 3\) and gradients_base \(N, 3\)"):
+        ring_point_sigmas_rank1(np.ones((3, 3)), np.ones((2, 3)), sigma_rc)
 
 
 def test_shape_mismatch_and_axis_points_are_rejected() -> None:

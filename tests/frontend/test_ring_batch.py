@@ -11,6 +11,8 @@ from pipeslam.frontend.ring_batch_reflections import reject_reflections_batch
 from pipeslam.frontend.ring_fit import fit_ring
 from pipeslam.frontend.ring_reflections import reject_reflections
 from pipeslam.frontend.ring_triangulation import (
+    centre_correct,
+    triangulate_corrected,
     triangulate_with_covariance,
     triangulate_with_gradient,
 )
@@ -59,6 +61,15 @@ def test_stacked_triangulation_equals_frame_by_frame_and_its_gradient_is_the_der
     down = triangulate_with_gradient(r - h, THETA, plain.calib)[0]
     g0 = triangulate_with_gradient(r, THETA, plain.calib)[1]
     np.testing.assert_allclose((up - down) / (2 * h), g0, rtol=1e-6)
+    # the same from radii centre-corrected first (the batch path sorts them before triangulating)
+    r_c, theta = centre_correct(
+        radii, np.broadcast_to(THETA, radii.shape), frontend.calib.center_px
+    )
+    p2, g2, v2 = triangulate_corrected(r_c, theta, frontend.calib)
+    np.testing.assert_array_equal(v2, valid)
+    np.testing.assert_array_equal(p2[valid], points[valid])
+    np.testing.assert_array_equal(g2[valid], g[valid])
+    assert np.isnan(p2[~valid]).all()
 
 
 def test_batch_walls_fit_the_pipe_and_flag_the_reflection_and_the_obstacle() -> None:

@@ -61,7 +61,7 @@ BoolArray = NDArray[np.bool_]
 
 _GATE_K = 3.0  # inlier gate: |e/σᵢ| < k · robust scale
 _MAX_GATE_ROUNDS = 30
-_INEXACT_STEPS = 2  # LM iterations per gate round until the gate settles
+_SETTLE_POINTS = 1500  # larger fits settle their gate on this many points before all
 _SETTLED_FRACTION = 1e-3  # the gate has settled when it changes fewer inliers than this
 _MAD_TO_SIGMA = 1.4826
 
@@ -241,7 +241,10 @@ def _finish(
     """Covariance, σ0 and RMSE at the solution ``x`` over the inliers."""
     p_fit = _to_fit(points[inliers], T_world_fit)
     w = weights[inliers] / np.mean(weights[inliers])
-    e, J = _residuals_jacobian(p_fit, x)
+    on_axis = not np.any(x[[0, 1, 3, 4]])  # the robust fit's re-centred frame
+    e, J = (
+        _axis_residuals_jacobian(p_fit, float(x[2])) if on_axis else _residuals_jacobian(p_fit, x)
+    )
     n = len(e)
     sigma0 = float(np.sqrt(np.sum(w * e**2) / (n - 5)))
     normal = J.T @ (w[:, None] * J)
@@ -397,6 +400,42 @@ def _gate(
     return (w > 0) & (z <= _GATE_K * scale)
 
 
+def _settle(
+    p: FloatArray,
+    w: FloatArray,
+    inliers: BoolArray,
+    point: FloatArray,
+    d: FloatArray,
+    radius: float,
+    max_iterations: int,
+    *,
+    robust: bool = True,
+) -> tuple[FloatArray, FloatArray, float, BoolArray, int, bool, bool]:
+    """Solve on the inliers and re-gate until the gate changes fewer than ``_SETTLED_FRACTION``.
+
+    Returns the axis point, direction, radius, the inliers of the last solve,
+    the LM iterations, whether the last solve converged and the gate settled
+    (one solve and no gating without ``robust``).
+    """
+    total, converged = 0, False
+    for _ in range(_MAX_GATE_ROUNDS if robust else 1):
+        if np.count_nonzero(inliers) < 6:
+            raise EstimationError(
+                f"only {np.count_nonzero(inliers)} points fit the cylinder; need 6"
+            )
+        point, d, radius, iterations, converged = _lm_local(
+            p[inliers], w[inliers], point, d, radius, max_iterations
+        )
+        total += iterations
+        if not robust:
+            return point, d, radius, inliers, total, converged, converged
+        gated = _gate(p, w, inliers, point, d, radius)
+        if np.count_nonzero(gated != inliers) <= _SETTLED_FRACTION * np.count_nonzero(inliers):
+            return point, d, radius, inliers, total, converged, converged
+        inliers = gated
+    return point, d, radius, inliers, total, False, False
+
+
 def fit_cylinder(
     points: ArrayLike,
     *,
@@ -426,8 +465,8 @@ def fit_cylinder(
         Allowed radii (m); hypotheses outside are discarded and a result outside raises.
     robust : bool
         Iterate inlier gating ``|eᵢ/σᵢ| < 3 ŝ`` (``ŝ`` = 1.4826 × median over the inliers)
-        until it changes fewer than 0.1 % of the inliers (first after solves of two LM
-        steps, then until it holds after full solves); otherwise one solve over all
+        until it changes fewer than 0.1 % of the inliers (more than 3000 points: first
+        on a fixed random 1500 of them, then on all); otherwise one solve over all
         points with ``w > 0``.
     max_iterations : int
         Levenberg–Marquardt iterations per solve.
@@ -455,30 +494,19 @@ def fit_cylinder(
     else:
         point, d, radius = _unpack_init(init)
     inliers = _gate(p, w, w > 0, point, d, radius) if robust else w > 0
-    # the gate first settles on inexact solves (a few LM steps each), then rounds of
-    # exact solves confirm it: the same end condition at a fraction of the LM work
-    total, converged, settled, exact = 0, False, not robust, not robust
-    rounds = np.zeros(2, dtype=int)  # inexact, exact
-    while rounds[int(exact)] < (_MAX_GATE_ROUNDS if robust else 1):
-        rounds[int(exact)] += 1
-        if np.count_nonzero(inliers) < 6:
-            raise EstimationError(
-                f"only {np.count_nonzero(inliers)} points fit the cylinder; need 6"
-            )
-        point, d, radius, iterations, converged = _lm_local(
-            p[inliers], w[inliers], point, d, radius, max_iterations if exact else _INEXACT_STEPS
+    total = 0
+    if robust and len(p) > 2 * _SETTLE_POINTS:  # the gate settles on a fixed subsample first
+        sub = np.sort(np.random.default_rng(seed).choice(len(p), _SETTLE_POINTS, replace=False))
+        point, d, radius, kept, total, _, _ = _settle(
+            p[sub], w[sub], inliers[sub], point, d, radius, max_iterations
         )
-        total += iterations
-        if not robust:
-            break
-        gated = _gate(p, w, inliers, point, d, radius)
-        quiet = np.count_nonzero(gated != inliers) <= _SETTLED_FRACTION * np.count_nonzero(inliers)
-        if quiet and exact:
-            settled = True
-            break
-        exact = exact or quiet or rounds[0] == _MAX_GATE_ROUNDS
-        inliers = gated
-    converged = converged and settled
+        scale_from = np.zeros(len(p), dtype=bool)
+        scale_from[sub[kept]] = True
+        inliers = _gate(p, w, scale_from, point, d, radius)
+    point, d, radius, inliers, iterations, converged, _ = _settle(
+        p, w, inliers, point, d, radius, max_iterations, robust=robust
+    )
+    total += iterations
     if radius_range is not None and not radius_range[0] <= radius <= radius_range[1]:
         raise EstimationError(
             f"fitted radius {radius:.6g} m is outside the radius range {list(radius_range)}"

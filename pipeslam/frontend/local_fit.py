@@ -41,7 +41,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeslam.config import LidarFrontendConfig
-from pipeslam.cylinder import CylinderFit, cylinder_residuals, fit_cylinder
+from pipeslam.cylinder import CylinderFit, CylinderInit, cylinder_residuals, fit_cylinder
+from pipeslam.cylinder_ransac import estimate_normals, ransac_cylinder
 from pipeslam.errors import EstimationError
 
 __all__ = ["LocalPipeFit", "PointLabel", "fit_local_pipe", "predicted_radial_sigma"]
@@ -49,6 +50,8 @@ __all__ = ["LocalPipeFit", "PointLabel", "fit_local_pipe", "predicted_radial_sig
 FloatArray = NDArray[np.float64]
 Shape = Literal["straight", "bend", "junction", "end", "unknown"]
 _REORDER = [0, 1, 3, 4, 2]  # cylinder.py's [Y0, Z0, R, φ, θ] -> [Y0, Z0, φ, θ, R]
+_SECOND_SAMPLE = 1000  # off-wall points the second cylinder's RANSAC start looks at
+_SECOND_HYPOTHESES = 150  # point pairs it draws
 
 
 class PointLabel(enum.IntEnum):
@@ -69,7 +72,8 @@ class LocalPipeFit:
     in ``T_base_axis`` (4, 4); ``rmse_m``/``sigma0_m`` of the wall inliers;
     ``bend_angle_deg`` the angle between this axis and a second cylinder through
     the off-wall points (0 without one; a lower bound on a bend's angle, since
-    only part of the bend is in view).
+    only part of the bend is in view); ``second`` that cylinder's ``(point,
+    direction, radius)`` in the base frame, or None (the next keyframe's start).
     """
 
     point_base: FloatArray
@@ -82,6 +86,7 @@ class LocalPipeFit:
     n_inliers: int
     shape: Shape
     bend_angle_deg: float
+    second: tuple[FloatArray, FloatArray, float] | None = None
 
 
 def predicted_radial_sigma(
@@ -168,15 +173,36 @@ def _opening_deg(s: FloatArray, clock: FloatArray, row_m: float, bin_deg: float 
     return float(hole[between].max()) if between.any() else 0.0
 
 
-def _second_fit(points: FloatArray, radius_m: float, min_points: int) -> CylinderFit | None:
-    """A cylinder of similar radius through the off-wall points (a bend's next straight), or None."""
-    if len(points) < max(min_points // 4, 10):
+def _second_fit(
+    points: FloatArray, radius_m: float, min_points: int, init: CylinderInit | None = None
+) -> CylinderFit | None:
+    """A cylinder of similar radius through the off-wall points (a bend's next straight), or None.
+
+    Started from ``init`` (the previous keyframe's second cylinder) when it still
+    holds enough inliers; otherwise from a RANSAC of ``_SECOND_HYPOTHESES`` point
+    pairs among at most ``_SECOND_SAMPLE`` of the points (a bend's next straight
+    holds most of them; the full default search costs ~4x as much for the same
+    answer), refined on all of them.
+    """
+    need = max(min_points // 4, 10)
+    if len(points) < need:
         return None
-    try:
-        fit = fit_cylinder(points, radius_range=(0.7 * radius_m, 1.4 * radius_m))
-    except EstimationError:
-        return None
-    return fit if fit.inliers.sum() >= max(min_points // 4, 10) else None
+    radius_range = (0.7 * radius_m, 1.4 * radius_m)
+    for start in ([init] if init is not None else []) + [None]:
+        try:
+            if start is None:
+                sample = points[_fit_subset(len(points), _SECOND_SAMPLE)]
+                normals, _ = estimate_normals(sample)
+                point, d, r, _ = ransac_cylinder(
+                    sample, normals, radius_range=radius_range, n_hypotheses=_SECOND_HYPOTHESES
+                )
+                start = (point, d, r)
+            fit = fit_cylinder(points, init=start, radius_range=radius_range)
+        except EstimationError:
+            continue
+        if fit.inliers.sum() >= need:
+            return fit
+    return None
 
 
 def _fit_subset(n: int, max_points: int) -> NDArray[np.int64]:
@@ -247,7 +273,9 @@ def fit_local_pipe(
     inside = ~wall & (e < -band) & ~beyond
     bend_angle = 0.0
     rest = ~wall
-    second = _second_fit(points_base[rest], R, config.fit_min_points)
+    second = _second_fit(
+        points_base[rest], R, config.fit_min_points, None if init is None else init.second
+    )
     if second is not None:
         bend_angle = float(np.degrees(np.arccos(min(abs(float(second.direction @ d)), 1.0))))
         on_second = np.zeros(n, dtype=bool)
@@ -283,5 +311,6 @@ def fit_local_pipe(
         n_inliers=int(wall.sum()),
         shape=shape,
         bend_angle_deg=bend_angle,
+        second=None if second is None else (second.point, second.direction, second.radius_m),
     )
     return result, labels

@@ -97,28 +97,46 @@ def simulate(scenario: str, length_m: float, seed: int, folder: Path) -> dict[st
     return _child([*cmd, "--out", str(folder), "--seed", str(seed)])
 
 
+def _reset_peak_rss() -> bool:
+    """Start a new ``VmHWM`` period (Linux ≥ 4.0: ``5`` into ``/proc/self/clear_refs``)."""
+    try:
+        Path("/proc/self/clear_refs").write_text("5")
+    except OSError:
+        return False
+    return True
+
+
 def worker(
     mission: Path, mode: str, out_dir: Path, result: Path, estimate_only: bool = False
 ) -> None:
-    """In a child process: one ``pipeslam run``, its keyframe timings written to ``result``.
+    """In a child process: one ``pipeslam run`` (:func:`run_mission`), its figures written to ``result``.
 
-    With ``estimate_only`` the analysis and the output files are skipped (the
-    per-keyframe figures come from the estimate alone).
+    Each stage's peak resident memory is its own (``VmHWM``, reset as each
+    stage ends); the run's peak is the largest of them.  The analysis windows'
+    times (wall and CPU, from ``pipeslam.analysis.windows``' debug log) are
+    kept per window.  With ``estimate_only`` the analysis and the output files
+    are skipped (the per-keyframe figures come from the estimate alone).
     """
-    import resource
+    import logging
 
     import pipeslam
-    from pipeslam.analysis.windows import analyze_mission
-    from pipeslam.config import config_to_yaml
-    from pipeslam.io.atomic import write_text
-    from pipeslam.pipeline import estimate, resolve_config
-    from pipeslam.report import write_run_outputs
-
-    def peak_mib() -> float:
-        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    from pipeslam.pipeline import estimate, resolve_config, run_mission
 
     start = time.perf_counter()
     stages: dict[str, Any] = {"pipeslam_source": str(Path(pipeslam.__file__).parent)}
+    windows: list[dict[str, float]] = []
+
+    class _Windows(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            a = record.args
+            if isinstance(a, tuple) and len(a) == 8:
+                windows.append({"points": a[3], "wall_s": a[6], "cpu_s": a[7]})
+
+    win_log = logging.getLogger("pipeslam.analysis.windows")
+    win_log.setLevel(logging.DEBUG)
+    win_log.addHandler(_Windows())
+    separate = _reset_peak_rss()
+    marks = {"t": time.perf_counter(), "cpu": time.process_time()}
 
     def keyframe_figures(products: Any) -> dict[str, Any]:
         updates = np.asarray(
@@ -142,27 +160,49 @@ def worker(
             "points": len(products.points_map),
         }
 
-    try:  # what run_mission does, stage by stage
+    def on_stage(name: str, products: Any) -> None:
+        """Time, CPU and own peak memory of the stage that just ended."""
+        now, cpu = time.perf_counter(), time.process_time()
+        if name == "estimate":
+            stages.update(keyframe_figures(products))
+        stages[f"{name}_wall_s"] = now - marks["t"]
+        stages[f"{name}_cpu_s"] = cpu - marks["cpu"]
+        stages[f"{name}_peak_rss_mib"] = _peak_rss_kib(os.getpid()) / 1024.0
+        stages[f"{name}_end_rss_mib"] = _rss_kib() / 1024.0
+        if name == "analysis":
+            stages["analysis_s"], stages["analysis_windows"] = now - marks["t"], windows
+        if name == "outputs":
+            stages["outputs_s"] = now - marks["t"]
+        stages["stage"] = name
+        write_json(result, stages)  # a run killed later keeps what it measured so far
+        if separate:
+            _reset_peak_rss()
+        marks.update(t=time.perf_counter(), cpu=time.process_time())
+
+    try:
         config = resolve_config(mission)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        write_text(out_dir / "config.yaml", config_to_yaml(config))
-        products = estimate(mission, config, mode=mode)  # type: ignore[arg-type]
-        stages |= keyframe_figures(products)
-        stages["estimate_peak_rss_mib"], t = peak_mib(), time.perf_counter()
         stages["estimate_only"] = estimate_only
-        if not estimate_only:  # a run killed by --timeout keeps the estimate's figures
-            write_json(result, {**stages, "stage": "analysis"})
-            analysis = analyze_mission(products, config)
-            stages["analysis_s"] = time.perf_counter() - t
-            stages["analysis_peak_rss_mib"], t = peak_mib(), time.perf_counter()
-            write_run_outputs(out_dir, products, analysis, config)
-            stages["outputs_s"] = time.perf_counter() - t
+        if estimate_only:
+            on_stage("estimate", estimate(mission, config, mode=mode))  # type: ignore[arg-type]
+        else:
+            run_mission(mission, config, out_dir, mode=mode, on_stage=on_stage)  # type: ignore[arg-type]
     except PipeslamError as err:
         write_json(result, {"error": str(err), **stages})
         raise SystemExit(2) from err
     stages["run_s"] = time.perf_counter() - start
-    stages["self_peak_rss_mib"] = peak_mib()
+    peaks = [v for k, v in stages.items() if k.endswith("_peak_rss_mib")]
+    stages["self_peak_rss_mib"] = (
+        max(peaks) if separate and peaks else _peak_rss_kib(os.getpid()) / 1024.0
+    )
     write_json(result, stages)
+
+
+def _rss_kib() -> float:
+    """This process's resident memory now (``VmRSS``), KiB."""
+    lines = [
+        ln for ln in Path("/proc/self/status").read_text().splitlines() if ln.startswith("VmRSS:")
+    ]
+    return float(lines[0].split()[1]) if lines else float("nan")
 
 
 def run_one(
@@ -175,6 +215,9 @@ def run_one(
     cmd += ["estimate-only"] if estimate_only else []
     usage = _child(cmd, timeout_s)
     body = {} if not result.is_file() else json.loads(result.read_text())
+    peaks = [v for k, v in body.items() if k.endswith("_peak_rss_mib") and v is not None]
+    if peaks:  # each stage's own peak: wait4's (or VmHWM's) is only the last stage's
+        usage["peak_rss_mib"] = max(usage["peak_rss_mib"], *peaks)
     if usage["returncode"] != 0 and "error" not in body and "error" not in usage:
         body["error"] = usage["stderr_tail"] or f"exit code {usage['returncode']}"
     return {**usage, **body}
@@ -243,12 +286,22 @@ def markdown(rows: list[dict[str, Any]]) -> str:
     lines = [
         "| length | mode | keyframes | map points | update median | update p99 | CPU/kf median "
         "| CPU/kf p99 | estimate | analysis | whole run | peak RSS after estimate | peak RSS "
-        "| load avg |",
-        "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|",
+        "| peak RSS by stage: estimate / analysis / outputs | load avg |",
+        "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|",
     ]
 
     def opt(key: str, fmt: str) -> str:
         return fmt.format(r[key]) if r.get(key) is not None else "–"
+
+    def by_stage(row: dict[str, Any]) -> str:
+        """Each stage's own peak (MiB), where the run measured them separately."""
+        if row.get("outputs_peak_rss_mib") is None and row.get("estimate_end_rss_mib") is None:
+            return "–"
+        keys = ("estimate", "analysis", "outputs")
+        return " / ".join(
+            f"{row[f'{k}_peak_rss_mib']:.0f}" if row.get(f"{k}_peak_rss_mib") is not None else "–"
+            for k in keys
+        )
 
     for r in rows:
         load = f"{r['loadavg_before']:.1f} → {r['loadavg_after']:.1f}"
@@ -260,7 +313,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
             lines.append(
                 f"| {r['length_m']:g} m | {r['mode']} | failed: {error} | | | | | | | | "
                 f"{r['wall_s']:.0f} s | {opt('estimate_peak_rss_mib', '{:.0f} MiB')} | "
-                f"{r['peak_rss_mib']:.0f} MiB | {load} |"
+                f"{r['peak_rss_mib']:.0f} MiB | {by_stage(r)} | {load} |"
             )
             continue
         mode = r["mode"] if "error" not in r else f"{r['mode']} ({r['error']}; peak so far)"
@@ -269,7 +322,8 @@ def markdown(rows: list[dict[str, Any]]) -> str:
             f"{r['update_median_ms']:.1f} ms | {r['update_p99_ms']:.1f} ms | "
             f"{opt('cpu_median_ms', '{:.1f} ms')} | {opt('cpu_p99_ms', '{:.1f} ms')} | "
             f"{r['estimate_s']:.0f} s | {opt('analysis_s', '{:.0f} s')} | {r['wall_s']:.0f} s | "
-            f"{opt('estimate_peak_rss_mib', '{:.0f} MiB')} | {r['peak_rss_mib']:.0f} MiB | {load} |"
+            f"{opt('estimate_peak_rss_mib', '{:.0f} MiB')} | {r['peak_rss_mib']:.0f} MiB | "
+            f"{by_stage(r)} | {load} |"
         )
     return "\n".join(lines)
 

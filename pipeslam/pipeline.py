@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Literal
 
@@ -218,6 +218,7 @@ def run_mission(
     method: Method = "pipeslam",
     mode: Literal["batch", "online"] = "batch",
     realtime: bool = False,
+    on_stage: Callable[[str, RunProducts], None] | None = None,
 ) -> RunProducts:
     """Estimate, analyse and write every output of one run into ``out_dir``.
 
@@ -231,8 +232,11 @@ def run_mission(
     Raises :class:`EstimationError` (after writing the trajectory,
     covariance, keyframes and map.ply with unknown deviations, and a
     report.json naming the failure) when the map cannot be analysed, e.g. a
-    baseline whose trajectory collapsed.
+    baseline whose trajectory collapsed.  ``on_stage(name, products)``, if
+    given, is called as each stage ends: ``"estimate"``, ``"analysis"``,
+    ``"outputs"`` (for benchmarks measuring time and memory per stage).
     """
+    done = on_stage or (lambda _name, _products: None)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     write_text(
@@ -240,8 +244,10 @@ def run_mission(
         f"# resolved config of the run on {mission}\n" + config_to_yaml(config),
     )
     products = estimate(mission, config, method=method, mode=mode, realtime=realtime)
+    done("estimate", products)
     if not len(products.points_map):
         write_trajectory_outputs(out_dir, products)
+        done("outputs", products)
         return products
     products.point_sigma_m = None  # read by no analysis stage and in no output file
     try:
@@ -255,5 +261,7 @@ def run_mission(
         ) from err
     products.point_pose_index = None  # the analysis was its last reader
     release_free_memory()  # the analysis windows' freed heap, before the output files
+    done("analysis", products)
     write_run_outputs(out_dir, products, analysis, config)
+    done("outputs", products)
     return products

@@ -10,7 +10,8 @@ core's results are kept:
 - per point (keyframe k's points belong to the core holding k): chainage,
   clock, ρ, deviation, anomalous flag (stored as float32: 1e-7 relative);
 - per slice, grid row and centreline station: those whose chainage lies in
-  the core's chainage span; anomalies and segments: those whose middle does.
+  the core's chainage span; segments: those whose middle does; anomalies:
+  those whose extent [start, end] meets the core's span.
 
 Chainage is made global by chaining the windows: window w's chainage 0 is
 its first pose, whose chainage on window w−1's centreline (plus w−1's own
@@ -19,20 +20,31 @@ so each pose, slice and anomaly falls in exactly one core.  The RMSE is
 ``sqrt(Σ e² / (n − 5m))`` over every kept straight segment, each against the
 points of its own window.  A map whose poses travel less than
 ``window_m + 2·overlap_m`` (or without ``point_pose_index``) is analysed in one
-piece, exactly as :func:`analyze` does.  Known seams: an extended anomaly
-crossing a core boundary is reported by each window that sees its middle in
-its own core (so once, twice if the windows disagree on its extent).
+piece, exactly as :func:`analyze` does.
+
+An extended anomaly crossing a core boundary is seen by both windows, each
+in its own core: two findings of one kind from neighbouring windows whose
+extents meet (within a grid cell) and whose clock spans meet (within a grid
+column) are one anomaly, merged (:func:`_merge_seams`): the finding whose
+extent lies more inside its own core (the window that saw more around it)
+is kept, its extent widened to the other's only at an end where it reaches
+its own window's edge (cut off there); chainage is then the extent's
+middle and length the extent, as the contract defines them.
+Each window gets only the estimator's pieces that reach into it, so a
+window's work does not grow with the mission's length.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import logging
+import time
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from pipeslam.analysis.anomalies import Anomaly
 from pipeslam.analysis.centerline import Centerline, WallCoordinates, project_points
 from pipeslam.analysis.deviation import SliceSections, WallGrid
 from pipeslam.analysis.harmonics import HarmonicFit
@@ -69,9 +81,18 @@ def _travel(positions: FloatArray) -> FloatArray:
 
 
 def _window_products(
-    products: RunProducts, k0: int, k1: int, rows: NDArray[np.int64] | slice, offset: float
+    products: RunProducts,
+    k0: int,
+    k1: int,
+    rows: NDArray[np.int64] | slice,
+    offset: float,
+    span_m: tuple[float, float],
 ) -> RunProducts:
-    """The products of keyframes [k0, k1): their points (``rows``) and pieces, chainage − offset."""
+    """The products of keyframes [k0, k1): their points (``rows``), chainage − offset.
+
+    Of the estimator's pieces only those meeting the global chainage span
+    ``span_m`` are handed on (shifted by −offset).
+    """
     traj = products.trajectory
     cov = None if traj.covariance is None else traj.covariance[k0:k1]
     pidx = np.asarray(products.point_pose_index)
@@ -87,6 +108,7 @@ def _window_products(
         pieces=[
             dataclasses.replace(p, start_m=p.start_m - offset, end_m=p.end_m - offset)
             for p in products.pieces
+            if p.end_m >= span_m[0] and p.start_m <= span_m[1]
         ],
     )
 
@@ -98,6 +120,8 @@ def _shifted(item: Any, offset: float) -> Any:
         fields["chainage_m"] = item.chainage_m + offset
     return dataclasses.replace(item, **fields)
 
+
+_WHOLE_SECTION = ("bend", "joint_gap", "end")  # findings of the whole section: clock not compared
 
 _GRID_FIELDS = ("deviation_m", "smoothed_m", "sharp_m", "support", "count")
 
@@ -113,7 +137,7 @@ class _Stitch:
         self.chainage = np.full(n_points, np.nan, dtype=np.float32)
         self.clock = np.full(n_points, np.nan, dtype=np.float32)
         self.rho = np.full(n_points, np.nan, dtype=np.float32)
-        self.station = np.zeros(n_points, dtype=np.int32)
+        self.station = np.zeros(n_points, dtype=np.int64)  # int64 as WallCoordinates: no copy
         self.deviation = np.full(n_points, np.nan, dtype=np.float32)
         self.weights = np.zeros(n_points, dtype=np.float32)
         self.anomalous = np.zeros(n_points, dtype=bool)
@@ -121,7 +145,7 @@ class _Stitch:
         self.stations: list[dict[str, NDArray[Any]]] = []
         self.grids: list[dict[str, Any]] = []
         self.step_m = self.step_grid = self.clock_step_deg = float("nan")
-        self.anomalies: list[Any] = []
+        self.anomalies: list[_Finding] = []
         self.segments: list[Segment] = []
         self.residuals = [0.0, 0, 0]
         self.sigmas: list[float] = []
@@ -188,7 +212,12 @@ class _Stitch:
                 **{k: getattr(g, k)[take] for k in _GRID_FIELDS},
             }
         )
-        self.anomalies += [_shifted(x, off) for x in a.anomalies if lo <= x.chainage_m + off < hi]
+        seen = (float(np.nanmin(wc.chainage_m)) + off, float(np.nanmax(wc.chainage_m)) + off)
+        for x in a.anomalies:
+            s0, s1 = x.start_m + off, x.end_m + off
+            if s1 >= lo and s0 < hi:
+                inside = max(min(s1, hi) - max(s0, lo), 0.0) / (s1 - s0) if s1 > s0 else 1.0
+                self.anomalies.append(_Finding(_shifted(x, off), len(self.grids), inside, seen))
         mine = [s for s in a.segments if lo <= 0.5 * (s.start_m + s.end_m) + off < hi]
         clean = ~a.anomalous
         for i, v in enumerate(residual_sums(mine, window.points_map, a.coords.chainage_m, clean)):
@@ -235,15 +264,13 @@ class _Stitch:
         diameter, diameter_sigma = mission_diameter(self.segments)
         return PipeAnalysis(
             centerline=centerline,
-            coords=WallCoordinates(
-                self.chainage, self.clock, self.rho, self.station.astype(np.int64)
-            ),
+            coords=WallCoordinates(self.chainage, self.clock, self.rho, self.station),
             deviation_m=self.deviation,
             anomalous=self.anomalous,
             sections=sections,
             grid=self._grid(),
             profile=profile,
-            anomalies=sorted(self.anomalies, key=lambda x: x.chainage_m),
+            anomalies=_merge_seams(self.anomalies, self.step_grid, self.clock_step_deg),
             segments=sorted(self.segments, key=lambda s: s.start_m),
             diameter_m=diameter,
             diameter_sigma_m=diameter_sigma,
@@ -258,16 +285,74 @@ class _Stitch:
         last = max(float(g["centre_m"].max(initial=s0)) for g in self.grids) + step
         n_rows = max(int(np.ceil((last - s0) / step)), 1)
         n_c = self.grids[0]["deviation_m"].shape[1]
-        out = {k: np.full((n_rows, n_c), np.nan) for k in _GRID_FIELDS if k != "count"}
-        count = np.zeros((n_rows, n_c), dtype=np.int64)
-        for g in self.grids:
-            row = np.clip(np.floor((g["centre_m"] - s0) / step).astype(np.int64), 0, n_rows - 1)
-            for k in out:
-                out[k][row] = g[k]
-            count[row] = g["count"]
-        return WallGrid(
-            s0_m=s0, step_m=step, clock_step_deg=self.clock_step_deg, count=count, **out
+        rows = [
+            np.clip(np.floor((g["centre_m"] - s0) / step).astype(np.int64), 0, n_rows - 1)
+            for g in self.grids
+        ]
+        out: dict[str, NDArray[Any]] = {}
+        for k in _GRID_FIELDS:  # each field's kept rows are dropped once copied: one field extra
+            out[k] = (
+                np.zeros((n_rows, n_c), dtype=np.int64)
+                if k == "count"
+                else np.full((n_rows, n_c), np.nan)
+            )
+            for g, row in zip(self.grids, rows, strict=True):
+                out[k][row] = g.pop(k)
+        return WallGrid(s0_m=s0, step_m=step, clock_step_deg=self.clock_step_deg, **out)
+
+
+@dataclasses.dataclass(slots=True)
+class _Finding:
+    """A window's anomaly (global chainage), the window's index, its extent's share inside
+    that window's core, and the chainage span (m) the window's points cover."""
+
+    anomaly: Anomaly
+    window: int
+    share: float
+    seen_m: tuple[float, float]
+
+
+def _merge_seams(found: list[_Finding], tol_m: float, tol_deg: float) -> list[Anomaly]:
+    """The windows' findings, sorted by chainage, with each seam's pair merged (module docstring).
+
+    Two findings merge when they are of one kind, come from neighbouring
+    windows, their extents meet within ``tol_m`` and their clock spans
+    (middle ± width / 2, around the clock) within ``tol_deg`` (not compared
+    for bends, joint gaps and ends, which are the whole section's).
+    """
+    out: list[_Finding] = []
+    for f in sorted(found, key=lambda f: f.anomaly.start_m):
+        x = f.anomaly
+        mate = next(
+            (
+                i
+                for i in range(len(out) - 1, -1, -1)
+                if out[i].anomaly.kind == x.kind
+                and abs(out[i].window - f.window) == 1
+                and out[i].anomaly.end_m + tol_m >= x.start_m
+                and (x.kind in _WHOLE_SECTION or _clock_gap(out[i].anomaly, x) <= tol_deg)
+            ),
+            None,
         )
+        if mate is None:
+            out.append(f)
+            continue
+        best, other = (f, out[mate]) if f.share > out[mate].share else (out[mate], f)
+        b, o = best.anomaly, other.anomaly
+        lo = min(b.start_m, o.start_m) if b.start_m <= best.seen_m[0] + tol_m else b.start_m
+        hi = max(b.end_m, o.end_m) if b.end_m >= best.seen_m[1] - tol_m else b.end_m
+        if (lo, hi) != (b.start_m, b.end_m):  # cut off by its window: the other saw more
+            b = dataclasses.replace(
+                b, start_m=lo, end_m=hi, chainage_m=0.5 * (lo + hi), length_m=hi - lo
+            )
+        out[mate] = _Finding(b, max(f.window, out[mate].window), best.share, best.seen_m)
+    return sorted((f.anomaly for f in out), key=lambda a: a.chainage_m)
+
+
+def _clock_gap(a: Anomaly, b: Anomaly) -> float:
+    """Degrees between two findings' clock spans (middle ± width / 2), 0 where they overlap."""
+    d = abs((a.clock_deg - b.clock_deg + 180.0) % 360.0 - 180.0)
+    return max(d - 0.5 * (a.width_deg + b.width_deg), 0.0)
 
 
 def analyze_mission(
@@ -302,7 +387,9 @@ def analyze_mission(
         k0 = int(np.searchsorted(travel, travel[k_lo] - overlap_m))
         k1 = int(np.searchsorted(travel, travel[k_hi - 1] + overlap_m, side="right"))
         rows_w = slice(starts[k0], starts[k1]) if order is None else order[starts[k0] : starts[k1]]
-        window = _window_products(products, k0, k1, rows_w, offset)
+        span = (offset - overlap_m, offset + travel[k1 - 1] - travel[k0] + overlap_m)
+        window = _window_products(products, k0, k1, rows_w, offset, span)
+        wall, cpu = time.perf_counter(), time.process_time()
         try:
             a: PipeAnalysis | None = analyze(window, config)
         except EstimationError as err:  # e.g. a stretch without wall: the rest is still analysed
@@ -326,7 +413,16 @@ def analyze_mission(
             keep = slice(starts[k_lo] - starts[k0], starts[k_hi] - starts[k0])
             stitch.add(a, _Core(k_lo, k_hi, s_lo, s_hi, offset), rows_c, keep, window)
         log.debug(
-            "analysis window %d: keyframes %d-%d, chainage %.1f-%.1f m", w, k0, k1, s_lo, s_hi
+            "analysis window %d: keyframes %d-%d, %d points, chainage %.1f-%.1f m, "
+            "%.2f s wall, %.2f s CPU",
+            w,
+            k0,
+            k1,
+            len(window.points_map),
+            s_lo,
+            s_hi,
+            time.perf_counter() - wall,
+            time.process_time() - cpu,
         )
         if not last:  # the next window's chainage 0 is its first pose, placed on this centreline
             offset += chainage(int(np.searchsorted(travel, travel[k_hi] - overlap_m)))

@@ -77,6 +77,19 @@ estimator:
   pipe_end_sigma_floor_m: 0.0015
   pipe_end_sigma_cross_m: 0.05
   pipe_end_gate_m: 0.1
+  axial_links: false
+  axial_bin_m: 0.0025
+  axial_threshold: 1.5
+  axial_search_m: 0.25
+  axial_min_score: 40.0
+  axial_max_ratio: 0.5
+  axial_sigma_scale: 4.0
+  axial_sigma_floor_m: 0.0003
+  axial_min_baseline_m: 0.5
+  axial_max_baseline_m: 1.35
+  axial_min_overlap_m: 0.3
+  axial_max_links: 3
+  axial_kernel_width: 3.0
 analysis: {profile_step_m: 0.1, station_step_m: 0.05, centerline_slice_m: null, centerline_smooth_slices: 5,
   centerline_iterations: 4, wall_harmonics: 2, min_points_per_slice: 30, grid_step_m: 0.02,
   grid_clock_deg: 5.0, reference_iterations: 2, reference_slices: 7, detect_depth_m: 0.003,

@@ -277,6 +277,25 @@ class EstimatorConfig(_Section):
     pipe_end_sigma_floor_m: float = Field(1.5e-3, gt=0.0, description="smallest axial sigma of one keyframe's rim")
     pipe_end_sigma_cross_m: float = Field(0.05, gt=0.0, description="loose sigma of the rim point across the axis")
     pipe_end_gate_m: float = Field(0.1, gt=0.0, description="a rim this far from the last one's landmark is a new end")
+    axial_links: bool = Field(
+        False, description="LiDAR: link keyframes whose wall signatures (joints, edges) match along the axis, 0.5-1.35 m apart"
+    )
+    axial_bin_m: float = Field(0.0025, gt=0.0, description="bin of the axial wall signature")
+    axial_threshold: float = Field(1.5, ge=0.0, description="soft threshold of a bin's density contrast, sigma")
+    axial_search_m: float = Field(0.25, gt=0.0, description="shifts searched either side of the predicted one")
+    axial_min_score: float = Field(40.0, gt=0.0, description="smallest signature correlation that makes a link")
+    axial_max_ratio: float = Field(
+        0.5, gt=0.0, lt=1.0, description="a link needs every shift 4 bins away to score below this share of the peak"
+    )
+    axial_sigma_scale: float = Field(
+        4.0, gt=0.0, description="link sigma per sigma from the peak's curvature (calibrated on sewer-32 truth)"
+    )
+    axial_sigma_floor_m: float = Field(3e-4, gt=0.0, description="smallest sigma of one link")
+    axial_min_baseline_m: float = Field(0.5, gt=0.0, description="shortest travel between linked keyframes (> axial_search_m)")
+    axial_max_baseline_m: float = Field(1.35, gt=0.0, description="longest (kept within 0.9 online_lag_m)")
+    axial_min_overlap_m: float = Field(0.3, gt=0.0, description="wall both signatures judged, along the axis")
+    axial_max_links: int = Field(3, ge=1, description="links per keyframe, spread over the matched baselines")
+    axial_kernel_width: float = Field(3.0, gt=0.0, description="Cauchy width of a link, sigmas")
 
 
 class AnalysisConfig(_Section):

@@ -43,6 +43,7 @@ from numpy.typing import NDArray
 from pipeslam.config import PipeslamConfig
 from pipeslam.cylinder import CylinderFit, axis_frame, fit_cylinder
 from pipeslam.errors import EstimationError, PipeslamError
+from pipeslam.estimation.axial_links import keyframe_profile, make_axial_linker
 from pipeslam.estimation.deadreckoning import DeadReckoning
 from pipeslam.estimation.lidar_icp import IcpCheck
 from pipeslam.estimation.pieces import Piece, PieceTracker
@@ -59,6 +60,7 @@ from pipeslam.factors.wheel_calibration import (
     make_calibrated_encoder_factor,
     make_calibration_prior,
 )
+from pipeslam.frontend.axial_profile import AxialProfile
 from pipeslam.frontend.icp_information import Registration
 from pipeslam.frontend.lidar_preprocess import voxel_downsample
 from pipeslam.geometry import invert
@@ -158,6 +160,7 @@ class PipeSlam:
         self._updates: list[PoseUpdate] = []
         self._update_seconds: list[float] = []
         self._work_start: float | None = None
+        self._axial = make_axial_linker(est) if sensor == "lidar" else None  # long-baseline axial links
         if sensor == "lidar":
             from pipeslam.frontend.lidar import LidarFrontend
 
@@ -221,7 +224,9 @@ class PipeSlam:
                 n_sectors=est.pipe_end_sectors, min_sectors=est.pipe_end_min_sectors,
                 min_points=est.pipe_end_min_points, sigma_floor_m=est.pipe_end_sigma_floor_m,
             )
-        self._add_keyframe(kf.t_ns, wall, sigma, window, map_points, None, registration=kf.registration, rim=rim)
+        axial = keyframe_profile(kf, self._est) if self._axial is not None else None
+        self._add_keyframe(kf.t_ns, wall, sigma, window, map_points, None, registration=kf.registration, rim=rim,
+                           axial=axial)
 
     # --- ring ----------------------------------------------------------------
     def _ring_frame(self, frame: RingFrame) -> None:
@@ -265,6 +270,7 @@ class PipeSlam:
         n_frames: int = 1,
         registration: Registration | None = None,
         rim: RimMeasurement | None = None,
+        axial: AxialProfile | None = None,
     ) -> None:
         est = self._est
         k = len(self._keyframes)
@@ -310,6 +316,9 @@ class PipeSlam:
             sigma_up = np.radians(est.attitude_sigma_deg) * np.sqrt(max(1.0, n_correlated))
             factors.add(make_attitude_factor(X(k), up, sigma_up))
         values.insert(X(k), gtsam.Pose3(T_init))
+        if self._axial is not None:
+            for link in self._axial.links(k, axial, distance, T_init, current):
+                factors.add(link)
         stamps[X(k)] = distance
         stamps[C(0)] = distance  # the wheel calibration lives as long as the mission
         fit_points = wall_base if fit_window is None else wall_base[fit_window]

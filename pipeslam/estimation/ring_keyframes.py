@@ -107,10 +107,11 @@ def build_ring_keyframe(
         )
     except InputError:  # a point on the guessed axis: the guess is wrong, fall back to base x
         sigma = ring_point_sigmas_rank1(points_base, g_base, sigma_rc, min_sigma_m=_SIGMA_FLOOR_M)
-    t_kf = int(batch.t_ns[len(batch) // 2])
-    T_map_kf = poses_at(np.array([t_kf], dtype=np.int64))[0]
+    mid = len(batch) // 2
+    t_kf = int(batch.t_ns[mid])
+    T_map_frames = poses_at(batch.t_ns)  # (F, 4, 4); the keyframe is the middle frame's base
     # (F, 4, 4): each frame's ring frame in the keyframe's base frame
-    T_kf_ring = invert(T_map_kf) @ poses_at(batch.t_ns) @ T_base_ring
+    T_kf_ring = invert(T_map_frames[mid]) @ T_map_frames @ T_base_ring
     # one (N, 3) × (3, 3) product per frame, then the kept points (NaN rows are dropped by `keep`)
     points_kf = (
         np.matmul(batch.points_ring, T_kf_ring[:, :3, :3].transpose(0, 2, 1))
@@ -128,7 +129,7 @@ def build_ring_keyframe(
         wall,
         fit,
         len(batch),
-        _axis_start(batch, len(batch) // 2, T_base_ring),
+        _axis_start(batch, mid, T_base_ring),
     )
 
 

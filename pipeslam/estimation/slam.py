@@ -125,9 +125,11 @@ class _LineFit:
 
 @dataclass(slots=True)
 class _RingBucket:
-    """The raw ring frames of the keyframe being collected (processed as one batch when it closes)."""
+    """The raw ring frames of the keyframe being collected (processed as one batch when it closes),
+    and the encoder distance at the first of them (fixed once the dead reckoning has reached it)."""
 
     frames: list[RingFrame] = field(default_factory=list)
+    start_distance_m: float = 0.0
 
 
 class PipeSlam:
@@ -231,11 +233,14 @@ class PipeSlam:
     # --- ring ----------------------------------------------------------------
     def _ring_frame(self, frame: RingFrame) -> None:
         """Collect a raw frame; close the keyframe after ``keyframe_distance_m`` or ``keyframe_max_interval_s``."""
-        frames = self._bucket.frames
-        frames.append(frame)
-        d = self._dr.distance_at(np.array([frame.t_ns, frames[0].t_ns]))
-        span_s = (frame.t_ns - frames[0].t_ns) * 1e-9
-        if abs(d[0] - d[1]) >= self._est.keyframe_distance_m or span_s >= self._est.keyframe_max_interval_s:
+        bucket = self._bucket
+        d = float(self._dr.distance_at(np.array([frame.t_ns]))[0])
+        if not bucket.frames:
+            bucket.start_distance_m = d
+        bucket.frames.append(frame)
+        span_s = (frame.t_ns - bucket.frames[0].t_ns) * 1e-9
+        moved = abs(d - bucket.start_distance_m)
+        if moved >= self._est.keyframe_distance_m or span_s >= self._est.keyframe_max_interval_s:
             self._close_ring_keyframe()
 
     def _close_ring_keyframe(self) -> None:

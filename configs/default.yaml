@@ -60,6 +60,8 @@ estimator:
   axis_sigma_scale: 3.0
   axis_sigma_floor_m: 0.0002
   axis_sigma_floor_deg: 0.05
+  radius_sigma_scale: 1.0
+  radius_sigma_correlated_m: 2.0e-06
   keyframe_jitter_m: 0.0003
   axis_max_sigma_deg: 3.0
   axis_max_misfit: 2.5

@@ -43,7 +43,7 @@ from pipeslam.geometry import skew
 
 from ._common import pose_rt
 
-__all__ = ["axis_line_error", "axis_line_measurement", "make_axis_line_factor"]
+__all__ = ["axis_line_error", "axis_line_measurement", "make_axis_line_factor", "radius_measurement_sigma"]
 
 _SKEW_EX = skew(np.array([1.0, 0.0, 0.0]))
 _MIN_COS = 1e-3
@@ -161,3 +161,30 @@ def axis_line_measurement(
         var_off += jitter_m**2 / n_frames
     cov = fit.covariance[np.ix_(idx, idx)] * sigma_scale**2 + np.diag([var_dir, var_dir, var_off, var_off])
     return basis, cov
+
+
+def radius_measurement_sigma(
+    fit: CylinderFit,
+    points: np.ndarray,
+    keyframe_spacing_m: float,
+    sigma_scale: float = 1.0,
+    correlated_m: float = 0.0,
+) -> float:
+    """σ (m) of one keyframe's fitted radius as a prior on its pipe piece's radius ``R(j)``.
+
+    ``σ² = (s σ_fit)² + n_c σ_c²`` with ``σ_fit = fit.radius_sigma_m`` (the
+    fit's own ``σ0² (JᵀWJ)⁻¹``: the points' scatter, independent from one
+    keyframe to the next, so the ``N`` priors of a piece average it as
+    ``σ_fit/√N``), ``s = sigma_scale`` and ``σ_c = correlated_m``, the radius
+    error every fit of the same stretch of wall shares (the wall's shape, the
+    sensor's range calibration, its pattern over that stretch), which more
+    keyframes do not average away.  The fit's wall spans ``L = ptp(dᵀpᵢ)``
+    along its axis over the inliers ``pᵢ`` of ``points`` (N, 3), base frame, m;
+    keyframes ``Δ = keyframe_spacing_m`` apart see each stretch
+    ``n_c = max(1, L/Δ)`` times, so each carries ``n_c σ_c²`` and together
+    they count it once: a piece of length ``ℓ ≥ L`` ends with
+    ``σ_R² ≈ s² σ̄_fit²/N + σ_c² L/ℓ``.
+    """
+    span = float(np.ptp(points[fit.inliers] @ fit.direction)) if np.any(fit.inliers) else 0.0
+    n_correlated = max(1.0, span / keyframe_spacing_m)
+    return float(np.sqrt((sigma_scale * fit.radius_sigma_m) ** 2 + n_correlated * correlated_m**2))

@@ -247,9 +247,15 @@ class EstimatorConfig(_Section):
     )
     axis_sigma_scale: float = Field(3.0, ge=1.0, description="inflation of the local fit's covariance")
     axis_sigma_floor_m: float = Field(
-        2e-4, gt=0.0, description="smallest axis-offset and radius sigma of one keyframe's fit"
+        2e-4, gt=0.0, description="smallest axis-offset sigma of one keyframe's fit (the radius: radius_sigma_*)"
     )
     axis_sigma_floor_deg: float = Field(0.05, gt=0.0, description="smallest axis-direction sigma of one fit")
+    radius_sigma_scale: float = Field(
+        1.0, gt=0.0, description="inflation of one fit's own radius sigma (its points' scatter, independent per keyframe)"
+    )
+    radius_sigma_correlated_m: float = Field(
+        2e-6, ge=0.0, description="radius error all fits of one stretch of wall share (wall shape, range calibration)"
+    )
     keyframe_jitter_m: float = Field(
         3e-4, ge=0.0, description="ring: lateral misregistration of the frames inside one keyframe (vibration)"
     )

@@ -50,7 +50,11 @@ from pipeslam.estimation.pieces import Piece, PieceTracker
 from pipeslam.estimation.pipe_end import RimMeasurement, rim_measurement
 from pipeslam.estimation.ring_keyframes import build_ring_keyframe, start_fit
 from pipeslam.estimation.smoother import make_smoother
-from pipeslam.factors.axis_line import axis_line_measurement, make_axis_line_factor
+from pipeslam.factors.axis_line import (
+    axis_line_measurement,
+    make_axis_line_factor,
+    radius_measurement_sigma,
+)
 from pipeslam.factors.continuity import make_bend_factor, make_joint_factor
 from pipeslam.factors.cylinder import make_axis_gauge_factor
 from pipeslam.factors.imu import make_attitude_factor, make_gyro_factor
@@ -428,7 +432,8 @@ class PipeSlam:
             return
         self._last_fit = fit
         d_base = fit.direction if fit.direction[0] >= 0 else -fit.direction
-        sig_r = max(fit.radius_sigma_m * est_cfg.axis_sigma_scale, est_cfg.axis_sigma_floor_m)
+        sig_r = radius_measurement_sigma(fit, points, (cfg or est_cfg).keyframe_distance_m,
+                                         est_cfg.radius_sigma_scale, est_cfg.radius_sigma_correlated_m)
         line = _LineFit(k, d_base, fit.point, basis, cov, fit.radius_m, sig_r, T_init[:3, :3] @ d_base, sig_dir, distance)
         cand, self._candidate = self._candidate, None
         if self._pieces.continues(line.direction_map, sig_dir, distance):

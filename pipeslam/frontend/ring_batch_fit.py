@@ -131,32 +131,38 @@ def batch_circles(
     refitted algebraically (Kåsa: y² + z² = 2c_y y + 2c_z z + k, weighted
     normal equations).  A frame with fewer than 3 valid points gets no inliers.
     """
-    F = valid.shape[0]
-    order = np.argsort(~valid, axis=1, kind="stable")  # each row's valid points first
+    F, N = valid.shape
     n_valid = valid.sum(axis=1)
     pick = (rng.random((F, n_hypotheses * 3)) * np.maximum(n_valid, 1)[:, None]).astype(np.intp)
-    idx = np.take_along_axis(order, pick, axis=1)
+    if not (valid == (np.arange(N) < n_valid[:, None])).all():  # rows not already valid-first
+        pick = np.take_along_axis(np.argsort(~valid, axis=1, kind="stable"), pick, axis=1)
     rows = np.arange(F)[:, None]
     y, z = yz[..., 0], yz[..., 1]
-    ty, tz = y[rows, idx].reshape(F, n_hypotheses, 3), z[rows, idx].reshape(F, n_hypotheses, 3)
-    sq = ty * ty + tz * tz
-    dy = np.roll(ty, -1, axis=2) - np.roll(ty, 1, axis=2)  # y_b − y_c, y_c − y_a, y_a − y_b
-    dz = np.roll(tz, -1, axis=2) - np.roll(tz, 1, axis=2)
-    det = 2.0 * (ty * dz).sum(axis=2)
+    ty, tz = y[rows, pick].reshape(F, n_hypotheses, 3), z[rows, pick].reshape(F, n_hypotheses, 3)
+    ya, yb, yc = ty[..., 0], ty[..., 1], ty[..., 2]
+    za, zb, zc = tz[..., 0], tz[..., 1], tz[..., 2]
+    sa, sb, sc = ya * ya + za * za, yb * yb + zb * zb, yc * yc + zc * zc
+    dz_a, dz_b, dz_c = zb - zc, zc - za, za - zb
+    det = 2.0 * (ya * dz_a + yb * dz_b + yc * dz_c)  # the triplet's circumcentre (F, H)
     ok = np.abs(det) > 1e-12
     det = np.where(ok, det, 1.0)
-    cy = (sq * dz).sum(axis=2) / det
-    cz = -(sq * dy).sum(axis=2) / det
-    r = np.hypot(ty[..., 0] - cy, tz[..., 0] - cz)
+    cy = (sa * dz_a + sb * dz_b + sc * dz_c) / det
+    cz = -(sa * (yb - yc) + sb * (yc - ya) + sc * (ya - yb)) / det
+    r = np.hypot(ya - cy, za - cz)
+    # |d − r| < band as r_lo² < d² < r_hi² (no square root per scored point)
+    hi2 = (r + band_m[:, None]) ** 2
+    lo = r - band_m[:, None]
+    lo2 = np.where(lo > 0.0, lo * lo, -1.0)
     sy, sz, sv = y[:, ::score_stride], z[:, ::score_stride], valid[:, ::score_stride]
-    dev = np.abs(
-        np.hypot(sy[:, None, :] - cy[..., None], sz[:, None, :] - cz[..., None]) - r[..., None]
-    )
-    score = np.where(ok, ((dev < band_m[:, None, None]) & sv[:, None, :]).sum(axis=-1), -1)
+    d2 = (sy[:, None, :] - cy[..., None]) ** 2 + (sz[:, None, :] - cz[..., None]) ** 2
+    near = (d2 < hi2[..., None]) & (d2 > lo2[..., None]) & sv[:, None, :]
+    score = np.where(ok, near.sum(axis=-1), -1)
     best = np.argmax(score, axis=1)
-    cy_b, cz_b, r_b = cy[np.arange(F), best], cz[np.arange(F), best], r[np.arange(F), best]
-    dev_all = np.abs(np.hypot(y - cy_b[:, None], z - cz_b[:, None]) - r_b[:, None])
-    inliers = (dev_all < band_m[:, None]) & valid & (n_valid >= 3)[:, None]
+    take = np.arange(F)
+    cy_b, cz_b = cy[take, best], cz[take, best]
+    d2_all = (y - cy_b[:, None]) ** 2 + (z - cz_b[:, None]) ** 2
+    inliers = (d2_all < hi2[take, best][:, None]) & (d2_all > lo2[take, best][:, None])
+    inliers &= valid & (n_valid >= 3)[:, None]
     # (F, 3, N) rows, so the normal equations are one contiguous batched product
     A = np.stack([2.0 * y, 2.0 * z, np.ones_like(y)], axis=1)
     Aw = A * inliers[:, None, :]

@@ -2,7 +2,8 @@
 
 Run: ``.venv/bin/python benchmarks/consistency.py [--scenario lab] [--seeds 101 120]
 [--short] [--set robot.travel_m=0.6 ...] [--estimator-set estimator.key=value ...]
-[--mode batch] [--work DIR] [--out DIR]``.
+[--mode batch] [--work DIR] [--out DIR]``, or ``--missions DIR ...`` to score
+simulated mission folders already written (held-out ones).
 
 For each seed the scenario (as built in; ``--short`` turns it into a 0.6 m
 straight stretch at 0.2 m/s, and ``--set`` adds scenario overrides) is
@@ -66,6 +67,11 @@ def run_seed(
     mission = work / f"{Path(scenario).stem}_{seed}"
     if not (mission / "truth.json").exists():
         write_simulation(load_scenario(scenario, sets), mission, seed=seed)
+    return score_mission(mission, estimator_sets, mode) | {"seed": seed}
+
+
+def score_mission(mission: Path, estimator_sets: list[str], mode: str) -> dict[str, Any]:
+    """Estimate one simulated mission folder (with truth.json, truth.tum) and score it; see the module docstring."""
     config = resolve_config(mission, overrides=estimator_sets)
     products = estimate(mission, config, mode=mode)  # type: ignore[arg-type]
     truth = read_tum(mission / "truth.tum")
@@ -74,7 +80,7 @@ def run_seed(
     cons = nees(products.trajectory, truth)
     ape = trajectory_errors(products.trajectory, truth)
     return {
-        "seed": seed,
+        "seed": mission.name,
         "pieces": len(products.pieces),
         "diameter_error_m": d - true_d,
         "diameter_sigma_m": sigma,
@@ -154,6 +160,9 @@ def main() -> None:
     parser.add_argument(
         "--estimator-set", dest="estimator_sets", action="append", default=[], help="config override key=value"
     )
+    parser.add_argument(
+        "--missions", type=Path, nargs="+", default=None, help="score these simulated mission folders instead"
+    )
     parser.add_argument("--mode", default="batch", choices=("batch", "online"))
     parser.add_argument("--work", type=Path, default=None, help="folder for the simulated missions (reused)")
     parser.add_argument("--out", type=Path, default=None, help="folder for consistency.json and consistency.md")
@@ -164,11 +173,15 @@ def main() -> None:
         work = args.work or Path(tmp)
         work.mkdir(parents=True, exist_ok=True)
         rows = []
-        for seed in range(args.seeds[0], args.seeds[1] + 1):
-            row = run_seed(args.scenario, sets, args.estimator_sets, seed, args.mode, work)
+        seeds = range(args.seeds[0], args.seeds[1] + 1) if args.missions is None else args.missions
+        for seed in seeds:
+            if isinstance(seed, Path):
+                row = score_mission(seed, args.estimator_sets, args.mode)
+            else:
+                row = run_seed(args.scenario, sets, args.estimator_sets, seed, args.mode, work)
             log.info(
-                "seed %3d  diameter error %+.1f µm (σ %.1f µm, z %+.2f)  NEES %.2f (aligned %.2f)",
-                seed, row["diameter_error_m"] * 1e6, row["diameter_sigma_m"] * 1e6, row["z"],
+                "seed %s  diameter error %+.1f µm (σ %.1f µm, z %+.2f)  NEES %.2f (aligned %.2f)",
+                row["seed"], row["diameter_error_m"] * 1e6, row["diameter_sigma_m"] * 1e6, row["z"],
                 row["mean_nees_unaligned"], row["mean_nees_aligned"],
             )
             rows.append(row)
@@ -178,7 +191,8 @@ def main() -> None:
         summary["within_2sigma"], summary["n"], summary["rms_z"], summary["mean_nees_unaligned"],
     )
     if args.out is not None:
-        meta = {"scenario": args.scenario, "sets": sets, "estimator_sets": args.estimator_sets, "mode": args.mode}
+        source = args.scenario if args.missions is None else [str(m) for m in args.missions]
+        meta = {"scenario": source, "sets": sets, "estimator_sets": args.estimator_sets, "mode": args.mode}
         write_json(args.out / "consistency.json", meta | {"summary": summary, "seeds": rows})
         write_text(args.out / "consistency.md", markdown(summary, rows))
 

@@ -10,7 +10,8 @@ They differ in what they report:
 
 * :class:`OnlineSmoother` is what runs on the robot: a pose's estimate and
   covariance are taken just before it leaves the window, i.e. smoothed over
-  ``lag_m`` of travel after it.
+  ``lag_m`` of travel after it; so is a pipe piece's radius marginal
+  (``R(j)``), so a piece the robot has left keeps its σ.
 * :class:`BatchSmoother` also keeps every factor and, at :meth:`finish`,
   re-solves the whole mission by Gauss–Newton driven from Python
   (``graph.linearize(values).optimize()`` then ``values.retract(δ)``, with
@@ -73,6 +74,11 @@ def _is_pose(key: int) -> bool:
     return gtsam.Symbol(key).chr() == ord("x")
 
 
+def _is_reported(key: int) -> bool:
+    """Poses and pipe-piece radii: their estimate or marginal is kept when they leave the window."""
+    return gtsam.Symbol(key).chr() in (ord("x"), ord("r"))
+
+
 def gauss_newton(
     graph: gtsam.NonlinearFactorGraph, values: gtsam.Values, max_iterations: int = 20, tol: float = 1e-6
 ) -> gtsam.Values:
@@ -112,7 +118,7 @@ class OnlineSmoother:
         self._lag_m = lag_m
         self._smoother = gtsam.IncrementalFixedLagSmoother(lag_m, _isam2_params(relinearize_skip))
         self._track_covariance = track_covariance
-        self._pose_stamp: dict[int, float] = {}
+        self._stamp: dict[int, float] = {}  # reported keys still in the window -> last stamp
         self._final_pose: dict[int, NDArray[np.float64]] = {}
         self._final_cov: dict[int, NDArray[np.float64]] = {}
         self._estimate = gtsam.Values()
@@ -123,9 +129,9 @@ class OnlineSmoother:
         timestamps = gtsam.FixedLagSmootherKeyTimestampMap()
         for key, stamp in stamps.items():
             timestamps.insert((key, float(stamp)))
-        for key in initial.keys():
-            if _is_pose(key):
-                self._pose_stamp[key] = float(stamps[key])
+        for key, stamp in stamps.items():
+            if _is_reported(key):
+                self._stamp[key] = float(stamp)
         if stamps:
             self._now = max(self._now, *stamps.values())
         self._finalise(lambda s: s < self._now - 0.95 * self._lag_m)
@@ -137,15 +143,17 @@ class OnlineSmoother:
         self.history.insert_or_assign(self._estimate)
 
     def _finalise(self, leaving: Callable[[float], bool]) -> None:
-        for key, stamp in list(self._pose_stamp.items()):
+        """Keep each leaving pose's estimate, and each leaving pose's and radius's marginal covariance."""
+        for key, stamp in list(self._stamp.items()):
             if leaving(stamp) and self._estimate.exists(key):
-                self._final_pose[key] = self._estimate.atPose3(key).matrix()
+                if _is_pose(key):
+                    self._final_pose[key] = self._estimate.atPose3(key).matrix()
                 if self._track_covariance:
                     try:
                         self._final_cov[key] = np.asarray(self._smoother.marginalCovariance(key))
                     except RuntimeError as err:
                         raise _wrap(err, "online marginal covariance") from err
-                del self._pose_stamp[key]
+                del self._stamp[key]
 
     def current(self) -> gtsam.Values:
         return self._estimate
@@ -153,7 +161,7 @@ class OnlineSmoother:
     def finish(self, pose_keys: list[int], extra_keys: Iterable[int] = ()) -> SmootherResult:
         self._finalise(lambda s: True)
         for key in extra_keys:
-            if self._estimate.exists(key):
+            if key not in self._final_cov and self._estimate.exists(key):
                 self._final_cov[key] = np.asarray(self._smoother.marginalCovariance(key))
         missing = [k for k in pose_keys if k not in self._final_pose]
         if missing:

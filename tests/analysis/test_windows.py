@@ -133,3 +133,102 @@ def test_a_window_that_cannot_be_analysed_is_left_out(both, monkeypatch):
     )
     with pytest.raises(EstimationError, match="no analysis window could be analysed: keyframes"):
         analyze_mission(products, PipeslamConfig(), window_m=3.0, overlap_m=1.0)
+
+
+def _deposit_across_a_core_boundary():
+    """A 6.5 m pipe with a 0.6 m deposit centred on the core boundary (3 m) of 3 m windows."""
+    pipe = make_pipe_cloud(
+        length_m=6.5,
+        radius_m=0.1,
+        defects=[SyntheticDefect("deposit", 3.0, 180.0, 0.012, 0.6, 70.0)],
+        density_per_cm2=0.5,
+        reach_m=0.6,
+        seed=11,
+    )
+    return pipe.to_products()
+
+
+def test_an_anomaly_across_a_core_boundary_is_reported_once(monkeypatch):
+    """Two windows that disagree on its middle (one 2 cm early, one 2 cm late) both keep it: merged."""
+    import pipeslam.analysis.windows as windows
+
+    products, config = _deposit_across_a_core_boundary(), PipeslamConfig()
+    real = windows.analyze
+    calls = []
+
+    def disagreeing(window, cfg):
+        a = real(window, cfg)
+        shift = (-0.02, 0.02)[min(len(calls), 1)]
+        calls.append(shift)
+        moved = [
+            dataclasses.replace(
+                x, chainage_m=x.chainage_m + shift, start_m=x.start_m + shift, end_m=x.end_m + shift
+            )
+            for x in a.anomalies
+        ]
+        return dataclasses.replace(a, anomalies=moved)
+
+    monkeypatch.setattr(windows, "analyze", disagreeing)
+    found = analyze_mission(products, config, window_m=3.0, overlap_m=1.0)
+    deposits = [a for a in found.anomalies if a.kind == "deposit"]
+    assert len(deposits) == 1  # the middle-in-core rule kept both: 2.98 (first core), 3.02 (second)
+    d = deposits[0]
+    assert d.chainage_m == pytest.approx(3.0, abs=0.04)
+    assert d.length_m == pytest.approx(0.6, abs=0.1)
+    assert d.clock_deg == pytest.approx(180.0, abs=10.0)
+
+
+def test_seam_merging_keeps_findings_that_are_not_one():
+    from pipeslam.analysis.anomalies import Anomaly
+    from pipeslam.analysis.windows import _Finding, _merge_seams
+
+    def dent(s, clock, w, share=0.5, seen=(0.0, 10.0)):
+        return _Finding(
+            Anomaly("dent", s, clock, 0.01, 0.2, 30.0, s - 0.1, s + 0.1), w, share, seen
+        )
+
+    seam = [dent(3.0, 90.0, 0, 0.4), dent(3.02, 95.0, 1, 0.6)]
+    merged = _merge_seams(seam, 0.02, 5.0)
+    assert [(a.chainage_m, a.clock_deg) for a in merged] == [(3.02, 95.0)]  # the better-placed one
+    opposite = [dent(3.0, 90.0, 0), dent(3.02, 270.0, 1)]  # two dents facing each other
+    assert len(_merge_seams(opposite, 0.02, 5.0)) == 2
+    same_window = [dent(3.0, 90.0, 1), dent(3.05, 90.0, 1)]  # one window found two
+    assert len(_merge_seams(same_window, 0.02, 5.0)) == 2
+    apart = [dent(3.0, 90.0, 0), dent(3.5, 90.0, 1)]
+    assert len(_merge_seams(apart, 0.02, 5.0)) == 2
+    cut = [dent(3.0, 90.0, 0, 0.7, seen=(0.0, 3.05)), dent(3.1, 92.0, 1, 0.3)]
+    (one,) = _merge_seams(cut, 0.02, 5.0)  # the first window's view ends inside it: widened
+    assert (one.start_m, one.end_m) == (2.9, 3.2)
+    assert one.chainage_m == pytest.approx(3.05) and one.length_m == pytest.approx(0.3)
+
+
+def test_each_window_gets_only_the_pieces_that_reach_into_it(both, monkeypatch):
+    import pipeslam.analysis.windows as windows
+    from pipeslam.products import PieceEstimate
+
+    _, products, _, _ = both
+    pieces = [  # 0.5 m pieces along x, the pipe's axis (chainage = x here)
+        PieceEstimate(i, "straight", 0.5 * i, 0.5 * (i + 1), np.eye(4), 0.1, 1e-4)
+        for i in range(16)
+    ]
+    seen = []
+
+    def record(window, cfg):  # each window's pieces (global chainage), then no analysis
+        x = window.trajectory.positions[:, 0]
+        shift = x[0]  # the window's chainage 0 is its first pose
+        seen.append((x[0], x[-1], {(p.start_m + shift, p.end_m + shift) for p in window.pieces}))
+        raise EstimationError("skipped")
+
+    monkeypatch.setattr(windows, "analyze", record)
+    with pytest.raises(EstimationError, match="no analysis window could be analysed"):
+        analyze_mission(
+            dataclasses.replace(products, pieces=pieces),
+            PipeslamConfig(),
+            window_m=3.0,
+            overlap_m=1.0,
+        )
+    assert len(seen) == 3
+    for x0, x1, got in seen:  # the pieces within the overlap (1 m) of the window's poses
+        want = {(p.start_m, p.end_m) for p in pieces if p.end_m >= x0 - 1 and p.start_m <= x1 + 1}
+        assert 0 < len(want) < len(pieces)
+        assert {(round(a, 6), round(b, 6)) for a, b in got} == want

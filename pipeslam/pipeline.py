@@ -10,6 +10,7 @@ path, so ``eval`` and ``bench`` treat them alike.
 from __future__ import annotations
 
 import logging
+import re
 import time
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
@@ -210,6 +211,11 @@ def estimate(
     return products
 
 
+def _rounded(text: str) -> str:
+    """``text`` with every decimal of more than 4 places written to 4 significant digits."""
+    return re.sub(r"\d+\.\d{5,}", lambda m: f"{float(m.group()):.4g}", text)
+
+
 def run_mission(
     mission: Path,
     config: PipeslamConfig,
@@ -253,7 +259,7 @@ def run_mission(
     try:
         analysis = analyze_mission(products, config)
     except (EstimationError, InputError) as err:
-        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
+        reason = _rounded(str(err).splitlines()[0] if str(err) else type(err).__name__)
         write_unanalysed_outputs(out_dir, products, config, reason)
         raise EstimationError(
             f"{out_dir}: the {products.method} map of {len(products.points_map)} points could not be "

@@ -84,7 +84,9 @@ def test_report_json_holds_the_contract_schema(run):
     for a in r["anomalies"]:
         assert {"kind", "chainage_m", "clock_deg", "depth_m", "length_m"} <= set(a)
     assert r["notes"][0] == "synthetic run for the report tests"
-    assert any("point_pose_index" in n for n in r["notes"][1:])  # the analysis says what it could not do
+    assert any(
+        "point_pose_index" in n for n in r["notes"][1:]
+    )  # the analysis says what it could not do
 
 
 def test_profile_csv_has_the_contract_columns_first(run):
@@ -189,3 +191,33 @@ def test_runs_without_covariance_still_report(tmp_path):
     with np.load(tmp_path / "covariance.npz") as z:
         assert np.isnan(z["cov"]).all()
     assert "no pose covariance" in (tmp_path / "report.html").read_text()
+
+
+@pytest.mark.parametrize("scheme", ["cividis", "thesis"])
+def test_clouds_streamed_in_chunks_hold_every_point_once(tmp_path, monkeypatch, scheme):
+    """Chunks of 1000 (a partial last one): the files equal one written from whole arrays."""
+    from pipeslam.report import clouds
+
+    rng = np.random.default_rng(5)
+    points = rng.normal(size=(2500, 3)) * [300.0, 1.0, 1.0]  # far from the origin along x
+    dev = (rng.normal(size=2500) * 0.02).astype(np.float32)
+    dev[::97] = np.nan
+    whole = deviation_colors(dev, scheme, 0.02)
+    colour = clouds.colouring(scheme, 0.02)
+    np.testing.assert_array_equal(colour(dev), whole)
+    for name in ("ply", "pcd", "las"):
+        write = getattr(clouds, f"write_{name}")
+        write(tmp_path / f"whole.{name}", points, dev, whole)  # one chunk: the whole map
+        monkeypatch.setattr(clouds, "_CHUNK", 1000)
+        write(tmp_path / f"chunked.{name}", points, dev, colour)
+        monkeypatch.setattr(clouds, "_CHUNK", 1 << 20)
+        if name != "las":  # LAS headers carry a creation date: compared by content below
+            chunked = (tmp_path / f"chunked.{name}").read_bytes()
+            assert chunked == (tmp_path / f"whole.{name}").read_bytes()
+    ply = o3d.t.io.read_point_cloud(str(tmp_path / "chunked.ply"))
+    np.testing.assert_array_equal(ply.point["positions"].numpy(), points)  # float64 kept
+    np.testing.assert_array_equal(ply.point["deviation_m"].numpy()[:, 0], dev)
+    las = laspy.read(tmp_path / "chunked.las")
+    np.testing.assert_allclose(np.column_stack([las.x, las.y, las.z]), points, atol=5.1e-5)
+    np.testing.assert_array_equal(np.asarray(las.deviation_m), dev)
+    np.testing.assert_array_equal(np.column_stack([las.red, las.green, las.blue]) // 257, whole)

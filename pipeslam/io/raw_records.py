@@ -16,17 +16,21 @@ length that does not add up), so the caller falls back to rosbags, which
 gives the same values on a standard message and its own error on a damaged
 one.  ROS 1 connections are taken only with the standard types' MD5
 (:data:`ROS1_MD5`).
+
+:func:`ros1_messages` reads a ROS 1 bag's message records straight from its
+chunks, in rosbags' own order, without rosbags' per-record header objects.
 """
 
 from __future__ import annotations
 
 import struct
-from typing import Literal
+from collections.abc import Iterator, Sequence
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["ROS1_MD5", "imu_fields", "laserscan_fields", "odometry_fields"]
+__all__ = ["ROS1_MD5", "imu_fields", "laserscan_fields", "odometry_fields", "ros1_messages"]
 
 # md5sum of the standard message definitions (ROS 1 connection headers carry them)
 ROS1_MD5 = {
@@ -114,3 +118,81 @@ def laserscan_fields(
         return t_ns, angle_min, increment, ranges.astype(np.float64)
     except (struct.error, IndexError, ValueError):
         return None
+
+
+_U32 = struct.Struct("<I")
+_OP_MSGDATA, _OP_CONNECTION = 2, 7
+_CHUNK_CACHE = 4  # decompressed chunks kept while messages of overlapping chunks interleave
+
+
+def ros1_messages(connections: Sequence[Any]) -> Iterator[tuple[Any, int, bytes]] | None:
+    """``(connection, t_ns, raw)`` of a ROS 1 bag's messages on ``connections``, or None.
+
+    The same messages in the same order as rosbags' ``Reader.messages`` on one
+    ROS 1 bag (its indexes, already read when the bag was opened: time order,
+    ties by the order of ``connections`` and then by index order), but each
+    chunk is decompressed once and each record's header is read with
+    ``struct`` (op, conn) instead of rosbags' ``Header`` objects.  None when
+    the connections are not all of one open rosbags ROS 1 reader (ROS 2, or
+    several bags): the caller then reads through rosbags.
+    """
+    from rosbags.rosbag1 import Reader as Ros1Reader
+
+    owners = {id(c.owner): c.owner for c in connections}
+    if len(owners) != 1:
+        return None
+    owner = next(iter(owners.values()))
+    if not isinstance(owner, Ros1Reader) or owner.bio is None:
+        return None
+    return _ros1_stream(owner, connections)
+
+
+def _ros1_stream(owner: Any, connections: Sequence[Any]) -> Iterator[tuple[Any, int, bytes]]:
+    entries = [owner.indexes.get(c.id, []) for c in connections]
+    times = np.array([e.time for idx in entries for e in idx], dtype=np.int64)
+    order = np.argsort(times, kind="stable").tolist()  # ties keep connection, then index order
+    chunk_pos = [e.chunk_pos for idx in entries for e in idx]
+    offsets = [e.offset for idx in entries for e in idx]
+    by_id = {c.id: c for c in connections}
+    time_list = times.tolist()
+    cache: dict[int, bytes] = {}
+    for i in order:
+        pos = chunk_pos[i]
+        buf = cache.get(pos)
+        if buf is None:
+            chunk = owner.chunks[pos]
+            owner.bio.seek(chunk.datapos)
+            buf = chunk.decompressor(owner.bio.read(chunk.datasize))
+            if len(cache) >= _CHUNK_CACHE:
+                del cache[next(iter(cache))]
+            cache[pos] = buf
+        offset = offsets[i]
+        while True:  # connection records may precede the message data
+            op, conn, start, size = _record(buf, offset)
+            if op != _OP_CONNECTION:
+                break
+            offset = start + size
+        if op != _OP_MSGDATA or conn not in by_id or start + size > len(buf):
+            raise ValueError(f"chunk at byte {pos}: no message data record at offset {offset}")
+        yield by_id[conn], time_list[i], buf[start : start + size]
+
+
+def _record(buf: bytes, offset: int) -> tuple[int | None, int | None, int, int]:
+    """``(op, conn, data start, data size)`` of the ROS 1 record at ``offset`` of a chunk.
+
+    A record is ``uint32 header_len, header, uint32 data_len, data``; the
+    header is fields ``uint32 len, name=value``.
+    """
+    (header_len,) = _U32.unpack_from(buf, offset)
+    at, end = offset + 4, offset + 4 + header_len
+    op = conn = None
+    while at < end:
+        (n,) = _U32.unpack_from(buf, at)
+        name, _, value = buf[at + 4 : at + 4 + n].partition(b"=")
+        if name == b"op":
+            op = value[0]
+        elif name == b"conn":
+            (conn,) = _U32.unpack_from(value)
+        at += 4 + n
+    (size,) = _U32.unpack_from(buf, end)
+    return op, conn, end + 4, size

@@ -24,7 +24,13 @@ from pipeslam.errors import InputError
 from pipeslam.io import logs
 from pipeslam.io.livox import decode_livox
 from pipeslam.io.pointcloud2 import decode_pointcloud2
-from pipeslam.io.raw_records import ROS1_MD5, imu_fields, laserscan_fields, odometry_fields
+from pipeslam.io.raw_records import (
+    ROS1_MD5,
+    imu_fields,
+    laserscan_fields,
+    odometry_fields,
+    ros1_messages,
+)
 from pipeslam.io.records import (
     JointStateDistance,
     OdometryDistance,
@@ -202,7 +208,9 @@ class BagSource:
                 )
                 decoders[conn.topic] = self._decoder(conn.topic, conn.msgtype, config, standard)
         roles = {c.topic: role_of(c.msgtype) for c in conns}
-        stream = self._reader.messages(connections=conns)
+        stream = (None if self._reader.is2 else ros1_messages(conns)) or self._reader.messages(
+            connections=conns
+        )
         while True:
             try:
                 conn, _, raw = next(stream)

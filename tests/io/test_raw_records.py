@@ -137,3 +137,41 @@ def test_bytes_without_the_standard_layout_are_left_to_rosbags(version: Literal[
     assert laserscan_fields(scan_raw[:-4], version) is None
     # a LaserScan whose ranges count runs past the end of the message
     assert laserscan_fields(scan_raw[:-20], version) is None
+
+
+@pytest.mark.parametrize("compression", [None, "BZ2", "LZ4"])
+def test_ros1_messages_are_rosbags_messages_in_rosbags_order(tmp_path, compression) -> None:
+    """Many small chunks overlapping in time, equal stamps across topics: same records, same order."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.rosbag1 import Writer
+
+    from pipeslam.io.raw_records import ros1_messages
+
+    rng = np.random.default_rng(7)
+    store = typestore_for(1)
+    path = tmp_path / "m.bag"
+    writer = Writer(path)
+    if compression is not None:
+        writer.set_compression(getattr(Writer.CompressionFormat, compression))
+    writer.chunk_threshold = 2000  # bytes: a chunk every few messages
+    with writer:
+        conns = [
+            writer.add_connection(f"/imu{k}", "sensor_msgs/msg/Imu", typestore=store)
+            for k in range(3)
+        ]
+        # stamps drawn from a few values, written out of order across topics: ties and overlaps
+        for i in range(120):
+            k = int(rng.integers(3))
+            t = T0 + int(rng.integers(40)) * 1000
+            sample = ImuSample(t, None, rng.normal(size=3), rng.normal(size=3))
+            raw = store.serialize_ros1(imu_to_msg(sample, store), "sensor_msgs/msg/Imu")
+            writer.write(conns[k], t, bytes(raw))
+    with AnyReader([path]) as reader:
+        connections = list(reader.connections)
+        assert len({c.id for c in connections}) == 3
+        for chosen in (connections, connections[::-1], connections[1:2]):
+            expected = [(c.id, t, bytes(raw)) for c, t, raw in reader.messages(connections=chosen)]
+            stream = ros1_messages(chosen)
+            assert stream is not None
+            got = [(c.id, t, raw) for c, t, raw in stream]
+            assert len(expected) > 0 and got == expected

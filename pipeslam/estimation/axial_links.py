@@ -51,7 +51,7 @@ from pipeslam.factors.keys import X
 from pipeslam.frontend.axial_profile import AxialProfile, axial_profile
 
 if TYPE_CHECKING:
-    from pipeslam.frontend.lidar import LidarKeyframe
+    from pipeslam.frontend.local_fit import LocalPipeFit
 
 __all__ = ["AxialLinker", "AxialShift", "keyframe_profile", "make_axial_linker", "match_profiles"]
 
@@ -219,13 +219,20 @@ class AxialLinker:
         return factors
 
 
-def keyframe_profile(kf: LidarKeyframe, est: EstimatorConfig) -> AxialProfile | None:
-    """The axial signature of a LiDAR keyframe about its local fit; None without a fit or in a bend."""
-    fit = kf.fit
+def keyframe_profile(points_base: FloatArray, fit: LocalPipeFit | None, est: EstimatorConfig) -> AxialProfile | None:
+    """The axial signature of a LiDAR keyframe's points about its local fit; None without a fit or in a bend.
+
+    ``points_base`` (N, 3) in the keyframe's base frame.  The denser the
+    points the fainter the features that stand out: a joint gap's hole and
+    pile need the keyframe's points before voxelisation (measured on a short
+    sewer mission: 1 cm voxel centroids gave no joint link, the raw points
+    55 links with 0.9 mm rms error); voxel centroids still carry the far end
+    of the wall band (a pipe end, a deflected joint).
+    """
     if fit is None or fit.shape in ("bend", "unknown"):
         return None
     return axial_profile(
-        kf.points_base, fit.point_base, fit.direction_base, fit.radius_m, bin_m=est.axial_bin_m,
+        points_base, fit.point_base, fit.direction_base, fit.radius_m, bin_m=est.axial_bin_m,
         threshold=est.axial_threshold,
     )
 

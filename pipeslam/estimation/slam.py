@@ -230,7 +230,7 @@ class PipeSlam:
                 n_sectors=est.pipe_end_sectors, min_sectors=est.pipe_end_min_sectors,
                 min_points=est.pipe_end_min_points, sigma_floor_m=est.pipe_end_sigma_floor_m,
             )
-        axial = keyframe_profile(kf, self._est) if self._axial is not None else None
+        axial = keyframe_profile(kf.points_base, kf.fit, self._est) if self._axial is not None else None
         self._add_keyframe(kf.t_ns, wall, sigma, window, map_points, None, registration=kf.registration, rim=rim,
                            axial=axial)
 

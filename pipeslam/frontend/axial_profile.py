@@ -13,11 +13,14 @@ the base frame (pointing forward, ``d_x ≥ 0``), each point near the wall
     s_i = d · p_i      (measured from the foot of the base origin on the axis),
 
 so a wall feature at a fixed place in the pipe moves in ``s`` exactly by the
-base's own travel along the axis.  Points are counted in bins of ``bin_m``
+base's own travel along the axis.  So does the far end of the wall band where
+a deflected joint turns the wall out of it; the near end of the view (set by
+the field of view) and the scan pattern stay at the same ``s`` and match only
+at a zero shift, which the linker never searches.  Points are counted in bins of ``bin_m``
 anchored at ``s = 0`` (bin ``b`` covers ``[b·bin_m, (b+1)·bin_m)``), counts
 ``n_b``; the smooth part of the density (it falls with range, and follows the
-scanner's pattern) is a running mean ``μ_b`` over ``trend_m`` (not judged within half a window of the
-first and last point), and the standardised contrast of a bin is, Poisson-like,
+scanner's pattern) is a running mean ``μ_b`` over ``trend_m``, and the
+standardised contrast of a bin is, Poisson-like,
 
     z_b = (n_b − μ_b) / √μ_b     (bins with μ_b < min_count are left out, z = 0).
 
@@ -86,6 +89,7 @@ def axial_profile(
     min_count: float = 3.0,
     threshold: float = 1.5,
     band_rel: float = 0.2,
+    near_trim_m: float = 0.1,
 ) -> AxialProfile | None:
     """The axial signature of a keyframe's points about its fitted axis.
 
@@ -101,6 +105,9 @@ def axial_profile(
     bin_m, trend_m, min_count, threshold, band_rel
         Bin length (m), running-mean window of the density trend (m), smallest
         trend a bin is judged at (points per bin), soft threshold (σ), wall band.
+    near_trim_m : float
+        Length of the first judged stretch left out (m): where the view of the
+        wall begins is fixed to the sensor, and its edge only adds noise.
 
     Returns
     -------
@@ -128,7 +135,10 @@ def axial_profile(
     window = max(3, round(trend_m / bin_m) | 1)
     trend = uniform_filter1d(counts, size=window, mode="constant")
     judged = trend >= min_count
-    judged[: window // 2] = judged[len(counts) - window // 2 :] = False  # the trend needs a whole window
+    if not judged.any():
+        return None
+    first = int(np.argmax(judged))
+    judged[first : first + round(near_trim_m / bin_m)] = False  # the view's near edge is fixed to the sensor
     if not judged.any():
         return None
     z = np.zeros_like(counts)

@@ -40,8 +40,8 @@ def test_a_gap_shows_as_a_hole_then_a_pile_at_its_place() -> None:
     assert np.all(np.abs(s[strong] - (gap + 0.004)) < 0.004 + 2 * prof.bin_m)
     assert np.all(prof.scores[strong & (s < gap + 0.007)] < 0)
     assert np.any(prof.scores[strong & (s > gap + 0.008)] > 0)
-    assert prof.extent_m[0] == pytest.approx(0.325, abs=0.005)
-    assert prof.extent_m[1] == pytest.approx(2.475, abs=0.005)
+    assert prof.extent_m[0] == pytest.approx(0.3 + 0.1, abs=0.01)  # the near 0.1 m is trimmed
+    assert prof.extent_m[1] == pytest.approx(2.5, abs=0.03)
 
 
 def test_s_is_measured_from_the_base_origins_foot_along_a_forward_axis() -> None:

@@ -160,7 +160,7 @@ def test_ros1_messages_are_rosbags_messages_in_rosbags_order(tmp_path, compressi
             for k in range(3)
         ]
         # stamps drawn from a few values, written out of order across topics: ties and overlaps
-        for i in range(120):
+        for _ in range(120):
             k = int(rng.integers(3))
             t = T0 + int(rng.integers(40)) * 1000
             sample = ImuSample(t, None, rng.normal(size=3), rng.normal(size=3))

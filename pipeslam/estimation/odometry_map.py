@@ -4,6 +4,11 @@ This is the ``odometry`` baseline's map (and the LiDAR paper's "cylinder fit
 over a dead-reckoned map"): LiDAR scans are preprocessed and deskewed with
 the dead-reckoned poses; ring frames are triangulated and placed at the
 dead-reckoned pose of their stamp.  No registration, no graph.
+
+The map is one voxel grid (:class:`~pipeslam.baselines.common.MapAccumulator`,
+as the scan-registration baselines keep theirs), so its memory is that of
+the pipe's wall, not of every scan (a map of every scan reached 4.9 GB on a
+22 m sewer mission).
 """
 
 from __future__ import annotations
@@ -13,14 +18,16 @@ from collections.abc import Iterable
 import numpy as np
 from numpy.typing import NDArray
 
+from pipeslam.baselines.common import MapAccumulator
 from pipeslam.config import PipeslamConfig
 from pipeslam.estimation.deadreckoning import DeadReckoning
 from pipeslam.frontend.deskew import deskew_to_odom
-from pipeslam.frontend.lidar_preprocess import preprocess_scan, voxel_downsample
-from pipeslam.geometry import transform_points
+from pipeslam.frontend.lidar_preprocess import preprocess_scan
 from pipeslam.types import LidarScan, RingFrame
 
 __all__ = ["dead_reckoned_map"]
+
+_IDENTITY = np.eye(4)  # deskewed LiDAR points are already in the map (odometry) frame
 
 
 def dead_reckoned_map(
@@ -29,38 +36,33 @@ def dead_reckoned_map(
     config: PipeslamConfig,
     pose_t_ns: NDArray[np.int64],
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """Points (N, 3) in the map frame and, for each, the index of the nearest pose in ``pose_t_ns``.
+    """Points (M, 3) in the map frame and, for each, the index of a pose in ``pose_t_ns`` that saw it.
 
-    Each scan's points are voxelised to ``estimator.map_voxel_m`` so the map's
-    density matches the graph method's.
+    Each scan's points are voxelised to ``estimator.map_voxel_m`` (so the
+    map's density matches the graph method's) and merged into one map-frame
+    grid of those voxels: a voxel's point is the mean of the scans' points
+    in it, its pose the last one (nearest to the record's stamp) that saw it.
     """
-    voxel = config.estimator.map_voxel_m
-    clouds: list[NDArray[np.float64]] = []
-    index: list[NDArray[np.int64]] = []
+    grid = MapAccumulator(config.estimator.map_voxel_m)
     ring = None
     T_base_ring = config.ring.extrinsic.T_base_sensor
     T_base_lidar = config.lidar.extrinsic.T_base_sensor
     for record in records:
+        nearest = int(np.clip(np.searchsorted(pose_t_ns, record.t_ns), 0, len(pose_t_ns) - 1))
         if isinstance(record, LidarScan):
             clean = preprocess_scan(record, config)
-            if not len(clean.points_lidar):
-                continue
-            points = deskew_to_odom(clean.points_lidar, clean.point_t_ns, dead_reckoning.poses_at, T_base_lidar)
-        else:
-            if ring is None:
-                from pipeslam.frontend.ring import RingFrontend
+            if len(clean.points_lidar):
+                points_map = deskew_to_odom(
+                    clean.points_lidar, clean.point_t_ns, dead_reckoning.poses_at, T_base_lidar
+                )
+                grid.add(nearest, _IDENTITY, points_map)
+            continue
+        if ring is None:
+            from pipeslam.frontend.ring import RingFrontend
 
-                ring = RingFrontend(config)
-            meas = ring.process(record)
-            if meas is None:
-                continue
-            keep = ~meas.reflection_mask
+            ring = RingFrontend(config)
+        meas = ring.process(record)
+        if meas is not None:
             T_map_base = dead_reckoning.poses_at(np.array([record.t_ns]))[0]
-            points = transform_points(T_map_base @ T_base_ring, meas.points_ring[keep])
-        points = voxel_downsample(points, voxel)
-        clouds.append(points)
-        nearest = int(np.clip(np.searchsorted(pose_t_ns, record.t_ns), 0, len(pose_t_ns) - 1))
-        index.append(np.full(len(points), nearest, dtype=np.int64))
-    if not clouds:
-        return np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
-    return np.vstack(clouds), np.concatenate(index)
+            grid.add(nearest, T_map_base @ T_base_ring, meas.points_ring[~meas.reflection_mask])
+    return grid.result()

@@ -28,13 +28,13 @@ camera: {topic: null}
 pipe: {nominal_diameter_m: null}
 frontend:
   lidar: {sor_enabled: true, sor_neighbors: 16, sor_std_ratio: 3.0, sor_voxel_m: 0.0,
-    sor_cell_m: 0.02, voxel_m: 0.01, deskew: true, deskew_knots: 16, keyframe_distance_m: 0.1,
-    keyframe_rotation_deg: 5.0, keyframe_time_s: 1.0, range_sigma_m: 0.02, beam_divergence_deg: 0.28,
-    wall_band_sigma: 3.0, wall_band_min_m: 0.01, fit_min_points: 200, fit_max_points: 5000,
-    bend_angle_deg: 2.0, sector_outside_deg: 45.0, end_fraction: 0.05, max_correspondence_m: 0.05,
-    robust_kernel_m: 0.02, max_iterations: 30, icp_tolerance_chi2: 0.1, normal_radius_m: 0.05,
-    information_patch_m: 0.1, feature_bias_rel: 1.0, source_voxel_m: 0.03, icp_prior_sigma_m: 0.01,
-    icp_prior_sigma_deg: 0.5, local_map_keyframes: 5, local_map_voxel_m: 0.01}
+    sor_cell_m: 0.02, voxel_m: 0.01, raw_keep_fraction: 1.0, deskew: true, deskew_knots: 16,
+    keyframe_distance_m: 0.1, keyframe_rotation_deg: 5.0, keyframe_time_s: 1.0, range_sigma_m: 0.02,
+    beam_divergence_deg: 0.28, wall_band_sigma: 3.0, wall_band_min_m: 0.01, fit_min_points: 200,
+    fit_max_points: 5000, bend_angle_deg: 2.0, sector_outside_deg: 45.0, end_fraction: 0.05,
+    max_correspondence_m: 0.05, robust_kernel_m: 0.02, max_iterations: 30, icp_tolerance_chi2: 0.1,
+    normal_radius_m: 0.05, information_patch_m: 0.1, feature_bias_rel: 1.0, source_voxel_m: 0.03,
+    icp_prior_sigma_m: 0.01, icp_prior_sigma_deg: 0.5, local_map_keyframes: 5, local_map_voxel_m: 0.01}
   ring: {sigma_rc_px: 0.3, min_valid_points: 20, deviation_sigma: 4.0, deviation_min_m: 0.001,
     history_frames: 5, tilt_prior_sigma_deg: 5.0, fit_ovality: false, fit_max_iterations: 30,
     keyframe_fit_max_points: 1500}

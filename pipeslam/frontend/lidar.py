@@ -158,7 +158,9 @@ class LidarFrontend:
 
     def add_scan(self, scan: LidarScan, poses_at: PosesAt) -> LidarKeyframe | None:
         """Take one scan; return the keyframe it closes, if any."""
-        clean = preprocess_scan(scan, self.config, outliers=False)
+        clean = preprocess_scan(
+            scan, self.config, outliers=False, keep_fraction=self.cfg.raw_keep_fraction
+        )
         if len(clean.points_lidar) == 0:
             log.debug(
                 "scan at t_ns=%d: no points left after preprocessing (%s)", scan.t_ns, clean.dropped

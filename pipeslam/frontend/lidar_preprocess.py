@@ -222,11 +222,16 @@ def voxel_downsample_indexed(
     return sums / counts[:, None], inverse
 
 
-def preprocess_scan(scan: LidarScan, config: PipeslamConfig, *, outliers: bool = True) -> CleanScan:
+def preprocess_scan(
+    scan: LidarScan, config: PipeslamConfig, *, outliers: bool = True, keep_fraction: float = 1.0
+) -> CleanScan:
     """Apply tag filter, range gate and statistical outlier removal to one scan (LiDAR frame).
 
     ``outliers=False`` skips the outlier removal (the LiDAR front end runs it
-    once per keyframe, on the voxelised cloud).
+    once per keyframe, on the voxelised cloud).  ``keep_fraction`` < 1 first
+    keeps each point with that probability (a draw seeded by the scan time;
+    ``dropped["decimate"]`` counts the rest): the MID-70 pattern is dense, and
+    every later step costs per point.
     """
     points = np.asarray(scan.points, dtype=float)
     if points.ndim != 2 or points.shape[1] != 3:
@@ -241,6 +246,12 @@ def preprocess_scan(scan: LidarScan, config: PipeslamConfig, *, outliers: bool =
     lc, fc = config.lidar, config.frontend.lidar
     keep = tag_mask(scan.tag, lc.keep_tags, len(points))
     dropped = {"tag": int((~keep).sum())}
+    if keep_fraction < 1.0:
+        if not 0.0 < keep_fraction:
+            raise InputError(f"keep_fraction must lie in (0, 1], got {keep_fraction}")
+        drawn = np.random.default_rng(scan.t_ns).random(len(points)) < keep_fraction
+        dropped["decimate"] = int((keep & ~drawn).sum())
+        keep &= drawn
     in_range = range_mask(points, lc.min_range_m, lc.max_range_m)
     dropped["range"] = int((keep & ~in_range).sum())
     keep &= in_range

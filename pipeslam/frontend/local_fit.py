@@ -41,7 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeslam.config import LidarFrontendConfig
-from pipeslam.cylinder import CylinderFit, CylinderInit, cylinder_residuals, fit_cylinder
+from pipeslam.cylinder import CylinderFit, cylinder_residuals, fit_cylinder
 from pipeslam.cylinder_ransac import estimate_normals, ransac_cylinder
 from pipeslam.errors import EstimationError
 
@@ -52,6 +52,7 @@ Shape = Literal["straight", "bend", "junction", "end", "unknown"]
 _REORDER = [0, 1, 3, 4, 2]  # cylinder.py's [Y0, Z0, R, φ, θ] -> [Y0, Z0, φ, θ, R]
 _SECOND_SAMPLE = 1000  # off-wall points the second cylinder's RANSAC start looks at
 _SECOND_HYPOTHESES = 150  # point pairs it draws
+_SECOND_ITERATIONS = 10  # LM iterations per gate round of its refinement
 
 
 class PointLabel(enum.IntEnum):
@@ -174,7 +175,11 @@ def _opening_deg(s: FloatArray, clock: FloatArray, row_m: float, bin_deg: float 
 
 
 def _second_fit(
-    points: FloatArray, radius_m: float, min_points: int, init: CylinderInit | None = None
+    points: FloatArray,
+    radius_m: float,
+    min_points: int,
+    band_m: float,
+    init: tuple[FloatArray, FloatArray, float] | None = None,
 ) -> CylinderFit | None:
     """A cylinder of similar radius through the off-wall points (a bend's next straight), or None.
 
@@ -182,7 +187,9 @@ def _second_fit(
     holds enough inliers; otherwise from a RANSAC of ``_SECOND_HYPOTHESES`` point
     pairs among at most ``_SECOND_SAMPLE`` of the points (a bend's next straight
     holds most of them; the full default search costs ~4x as much for the same
-    answer), refined on all of them.
+    answer), refined on all of them.  A start with fewer than ``min_points // 4``
+    points within ``band_m`` of its surface is not refined (off-wall points
+    that are no cylinder cost the refinement its most iterations).
     """
     need = max(min_points // 4, 10)
     if len(points) < need:
@@ -197,7 +204,12 @@ def _second_fit(
                     sample, normals, radius_range=radius_range, n_hypotheses=_SECOND_HYPOTHESES
                 )
                 start = (point, d, r)
-            fit = fit_cylinder(points, init=start, radius_range=radius_range)
+            near = np.abs(cylinder_residuals(points, *start)) <= band_m
+            if np.count_nonzero(near) < need:
+                continue
+            fit = fit_cylinder(
+                points, init=start, radius_range=radius_range, max_iterations=_SECOND_ITERATIONS
+            )
         except EstimationError:
             continue
         if fit.inliers.sum() >= need:
@@ -274,7 +286,11 @@ def fit_local_pipe(
     bend_angle = 0.0
     rest = ~wall
     second = _second_fit(
-        points_base[rest], R, config.fit_min_points, None if init is None else init.second
+        points_base[rest],
+        R,
+        config.fit_min_points,
+        max(config.wall_band_sigma * fit.rmse_m, config.wall_band_min_m),
+        None if init is None else init.second,
     )
     if second is not None:
         bend_angle = float(np.degrees(np.arccos(min(abs(float(second.direction @ d)), 1.0))))

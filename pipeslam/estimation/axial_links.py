@@ -45,7 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeslam.config import EstimatorConfig
-from pipeslam.errors import ConfigError
+from pipeslam.errors import ConfigError, InputError
 from pipeslam.factors.axial import make_axial_shift_factor
 from pipeslam.factors.keys import X
 from pipeslam.frontend.axial_profile import AxialProfile, axial_profile
@@ -88,7 +88,7 @@ def match_profiles(
     """
     h = earlier.bin_m
     if later.bin_m != h:
-        raise ValueError(f"profiles binned at {earlier.bin_m} and {later.bin_m} m")
+        raise InputError(f"axial profiles binned at {earlier.bin_m} and {later.bin_m} m: they must share a bin")
     half = int(np.ceil(search_m / h))
     m0 = round(predicted_shift_m / h)
     if len(later.bins) == 0:
@@ -115,7 +115,7 @@ def match_profiles(
     curvature = -(g_minus - 2.0 * g0 + g_plus)
     delta = 0.5 * (g_plus - g_minus) / curvature if curvature > 0.0 else 0.0
     delta = float(np.clip(delta, -0.5, 0.5))
-    sigma = sigma_scale * h / np.sqrt(curvature) if curvature > 0.0 else 0.5 * h
+    sigma = sigma_scale * h / np.sqrt(curvature) if curvature > 0.0 else sigma_scale * h  # a flat top: a bin
     shift = (m0 - half + i + delta) * h
     return AxialShift(shift, max(float(sigma), sigma_floor_m), best, ratio)
 

@@ -11,7 +11,7 @@ import pytest
 from pipeslam.factors.keys import X
 
 from pipeslam.config import EstimatorConfig
-from pipeslam.errors import ConfigError
+from pipeslam.errors import ConfigError, InputError
 from pipeslam.estimation.axial_links import AxialLinker, make_axial_linker, match_profiles
 from pipeslam.frontend.axial_profile import AxialProfile, axial_profile
 
@@ -97,3 +97,9 @@ def test_config_keeps_sensor_fixed_features_out_of_the_search() -> None:
     assert make_axial_linker(EstimatorConfig()) is None
     with pytest.raises(ConfigError, match=r"axial_min_baseline_m .* must exceed axial_search_m"):
         make_axial_linker(EstimatorConfig(axial_links=True, axial_min_baseline_m=0.2, axial_search_m=0.25))
+
+
+def test_profiles_of_different_bins_are_refused() -> None:
+    other = AxialProfile(0.005, np.array([3], dtype=np.int64), np.array([1.0]), np.array([1.0, 0, 0]), (0.0, 1.0))
+    with pytest.raises(InputError, match=r"binned at 0\.0025 and 0\.005 m"):
+        match_profiles(_sparse([1], [1.0]), other, 0.6, **MATCH)

@@ -97,12 +97,36 @@ def _interp_near(t_ns: NDArray[np.int64], times: NDArray[np.int64], values: NDAr
     """
     if not t_ns.size:
         return np.zeros((0, *values.shape[1:]))
+    if t_ns.size == 1 and values.ndim == 1 and len(times):
+        return np.array([_interp_one(int(t_ns.flat[0]), times, values)])
     lo = max(int(np.searchsorted(times, t_ns.min(), side="left")) - 2, 0)
     hi = min(int(np.searchsorted(times, t_ns.max(), side="right")) + 2, len(times))
     x, v = times[lo:hi], values[lo:hi]
     if v.ndim == 1:
         return np.interp(t_ns, x, v)
     return np.column_stack([np.interp(t_ns, x, v[:, i]) for i in range(v.shape[1])])
+
+
+def _interp_one(t_ns: int, times: NDArray[np.int64], values: NDArray[np.float64]) -> float:
+    """``np.interp(t_ns, times, values)`` for one time, without numpy's per-call overhead.
+
+    The same arithmetic as numpy's: ``slope·(x − x_j) + y_j`` with
+    ``slope = (y_{j+1} − y_j)/(x_{j+1} − x_j)``, held at the ends, times as float64
+    (whose 256 ns steps at today's epoch times can merge a time with the next sample's:
+    the bracket is chosen by the float times, as numpy does).
+    """
+    x = float(t_ns)
+    j = int(np.searchsorted(times, t_ns, side="right")) - 1
+    while j + 1 < len(times) and float(times[j + 1]) <= x:
+        j += 1
+    if j < 0:
+        return float(values[0])
+    if j >= len(times) - 1:
+        return float(values[-1])
+    x0, x1 = float(times[j]), float(times[j + 1])
+    y0, y1 = float(values[j]), float(values[j + 1])
+    slope = (y1 - y0) / (x1 - x0)
+    return slope * (x - x0) + y0
 
 
 class DeadReckoning:

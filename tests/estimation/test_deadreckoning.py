@@ -189,3 +189,22 @@ def test_interpolation_near_the_query_equals_interpolation_over_everything() -> 
         d = np.interp(t, [s.t_ns for s in enc], [s.distance_m for s in enc])
         np.testing.assert_array_equal(dr.distance_at(t), d)
     assert dr.poses_at(np.array([], dtype=np.int64)).shape == (0, 4, 4)
+
+
+def test_one_time_distance_is_np_interp_also_within_a_float_step_of_a_sample() -> None:
+    """The single-time path equals np.interp bit for bit: at samples, between them, outside,
+    and 1 ns before a sample (float64 holds epoch nanoseconds in 256 ns steps, so numpy
+    brackets such a time with the next sample)."""
+    rng = np.random.default_rng(11)
+    t_enc = 1_700_000_000 * 10**9 + np.cumsum(rng.integers(1, 2 * 10**7, 60))
+    d_enc = np.cumsum(rng.uniform(0.0, 1e-3, 60))
+    dr = DeadReckoning(np.eye(4))
+    dr.add_imu(ImuSample(int(t_enc[-1]) + 1, np.array([0.0, 0.0, 0.0, 1.0]), None, None))
+    for t, d in zip(t_enc, d_enc, strict=True):
+        dr.add_encoder(EncoderSample(int(t), float(d)))
+    queries = np.concatenate(
+        [t_enc, t_enc - 1, t_enc + 1, rng.integers(t_enc[0] - 10**8, t_enc[-1] + 10**8, 200)]
+    )
+    got = np.array([dr.distance_at(np.array([q]))[0] for q in queries])
+    np.testing.assert_array_equal(got, np.interp(queries, t_enc, d_enc))
+    assert any(float(q) == float(t) for q, t in zip(t_enc - 1, t_enc, strict=True))

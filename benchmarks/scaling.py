@@ -124,7 +124,7 @@ def worker(
 
     start = time.perf_counter()
     stages: dict[str, Any] = {"pipeslam_source": str(Path(pipeslam.__file__).parent)}
-    windows: list[dict[str, float]] = []
+    windows: list[dict[str, Any]] = []
 
     class _Windows(logging.Handler):
         def emit(self, record: logging.LogRecord) -> None:

@@ -109,7 +109,7 @@ def write_ply(
             rec = np.empty(hi - lo, dtype=dtype)
             rec["xyz"], rec["deviation_m"] = points_map[lo:hi], deviation_m[lo:hi]
             rec["rgb"] = _colours(rgb, deviation_m, lo, hi)
-            fh.write(memoryview(rec).cast("B"))
+            fh.write(rec.data)
     return Path(path)
 
 
@@ -133,7 +133,7 @@ def write_pcd(
             rec = np.empty(hi - lo, dtype=dtype)
             rec["xyz"], rec["d"] = points_map[lo:hi], deviation_m[lo:hi]
             rec["rgb"] = (c[:, 0] << 16) | (c[:, 1] << 8) | c[:, 2]
-            fh.write(memoryview(rec).cast("B"))
+            fh.write(rec.data)
     return Path(path)
 
 

@@ -21,6 +21,8 @@ frame's ``[e₁; e₂]``, so the fit's own covariance is the noise model.  Unlik
 free and nothing couples the axial position into the error through Pose3's
 Logmap (``V(ω)⁻¹ t``), so the factor never needs refreshing and carries no
 spurious information along the axis.  It is invariant under ``d → −d``.
+The same fit's radius enters as a prior on the piece's radius ``R(j)`` with the
+σ of :func:`radius_measurement_sigma`.
 
 Jacobians for right perturbations ``T·Exp([ω, v])`` (X) and ``T·Exp([φ, u])``
 (A), with ``R_xa = R_xᵀ R_a``, ``c = d·a`` and ``P = U − (U a) dᵀ / c``:
@@ -177,13 +179,15 @@ def radius_measurement_sigma(
     keyframe to the next, so the ``N`` priors of a piece average it as
     ``σ_fit/√N``), ``s = sigma_scale`` and ``σ_c = correlated_m``, the radius
     error every fit of the same stretch of wall shares (the wall's shape, the
-    sensor's range calibration, its pattern over that stretch), which more
-    keyframes do not average away.  The fit's wall spans ``L = ptp(dᵀpᵢ)``
+    sensor's error in that viewing geometry), which more keyframes of that
+    stretch do not average away.  The fit's wall spans ``L = ptp(dᵀpᵢ)``
     along its axis over the inliers ``pᵢ`` of ``points`` (N, 3), base frame, m;
     keyframes ``Δ = keyframe_spacing_m`` apart see each stretch
     ``n_c = max(1, L/Δ)`` times, so each carries ``n_c σ_c²`` and together
     they count it once: a piece of length ``ℓ ≥ L`` ends with
-    ``σ_R² ≈ s² σ̄_fit²/N + σ_c² L/ℓ``.
+    ``σ_R² ≈ s² σ̄_fit²/N + σ_c² L/ℓ``.  A bias shared by every keyframe of
+    a mission (a calibration error) is averaged too, as ``√(L/ℓ)``: this model
+    does not describe it (docs/consistency.md).
     """
     span = float(np.ptp(points[fit.inliers] @ fit.direction)) if np.any(fit.inliers) else 0.0
     n_correlated = max(1.0, span / keyframe_spacing_m)

@@ -257,7 +257,7 @@ class EstimatorConfig(_Section):
         1.0, gt=0.0, description="inflation of one fit's own radius sigma (its points' scatter, independent per keyframe)"
     )
     radius_sigma_correlated_m: float = Field(
-        2e-6, ge=0.0, description="radius error all fits of one stretch of wall share (wall shape, range calibration)"
+        2e-6, ge=0.0, description="radius error all fits of one stretch of wall share (its shape, the viewing geometry)"
     )
     keyframe_jitter_m: float = Field(
         3e-4, ge=0.0, description="ring: lateral misregistration of the frames inside one keyframe (vibration)"

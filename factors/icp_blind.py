@@ -15,23 +15,33 @@ and their coordinates of a twist ``[ω, v]`` are ``roll = d·ω`` and
 ``axial = d·(v + ω × p) = (p × d)·ω + d·v`` (the axial velocity of the axis
 point), i.e. rows ``L = [[dᵀ, 0], [(p×d)ᵀ, dᵀ]]`` with ``L [ξ_roll, ξ_axial] = I``.
 
-The factor's error ``e`` (6,) enters only through ``c = L e``, so what is kept
-is the ICP's *marginal* information about ``c``.  With ``M`` (6, 4) a basis
-of the twists that have no blind coordinate (``L M = 0``), ``e = N c + M b``
-and, in those coordinates, ``Λ_cc = NᵀΛN``, ``Λ_cb = NᵀΛM``, ``Λ_bb = MᵀΛM``:
+The factor's error ``e`` (6,) enters only through ``c = L e``.  With ``M``
+(6, 4) a basis of the twists that have no blind coordinate (``L M = 0``),
+``e = N c + M b`` and, in those coordinates, ``Λ_cc = NᵀΛN``,
+``Λ_cb = NᵀΛM``, ``Λ_bb = MᵀΛM``; the *marginal* information about ``c`` is
 
-    Λ_kept = Lᵀ (Λ_cc − Λ_cb Λ_bb⁺ Λ_bc) L        (rank 2; = Lᵀ (L Λ⁻¹ Lᵀ)⁻¹ L for Λ > 0),
+    Λ_c = Λ_cc − Λ_cb Λ_bb⁺ Λ_bc        (2, 2; = (L Λ⁻¹ Lᵀ)⁻¹ for Λ > 0)
 
-plus ``floor_rel·λ_max·I`` so that it factorises.  Not the conditional block
-``Nᵀ Λ N`` (``N = [ξ_roll, ξ_axial]``): that is the information about ``c``
-*given the ICP's own estimate* of the four other directions, and where the
-registration's axial slide is correlated with a tilt or a lateral shift the
-graph does not share, it claims millimetres on an axial step that the
-registration knows to centimetres (measured on the demo mission: slides of
-4–6 cm short entered as a few mm and moved the encoder scale estimate by 0.8 %).
-``Λ_kept ≤ Λ`` in the Loewner order.  The Schur complement needs no inverse
-of ``Λ``, so a blind direction the registration knows nothing about (a
-featureless pipe's slide, zero information) keeps zero information.
+(:func:`blind_marginal_information`).  What enters the graph is only its
+axial part with the roll marginalised too, ``λ_a = Λ_c[1,1] − Λ_c[0,1]²/Λ_c[0,0]``:
+
+    Λ_kept = λ_a · L₂ᵀ L₂        (rank 1, L₂ the axial row of L),
+
+plus ``floor_rel·λ_max·I`` so that it factorises.  Not a conditional block:
+that is the information *given the ICP's own estimate* of the other
+directions, and where the registration's slide is correlated with a tilt, a
+lateral shift or a roll the graph takes from elsewhere (the axis fits, the
+IMU), conditioning on the graph's value claims a fraction of a millimetre on a
+slide the registration knows to millimetres or centimetres.  Measured: on the
+demo mission a 4–6 cm slide correlated with a tilt moved the encoder scale by
+0.8 %; on the sewer mission (seed 32) the first moving keyframe's slide,
+correlated with its roll, held 0.09 mm given the roll against a marginal
+1.9 mm and a true error of 2.8 mm, and set the encoder scale 1.6 % off for
+the next 9 m.  ``Λ_kept ≤ Λ`` in the Loewner order; the registration's roll
+information is dropped (roll comes from the IMU's gravity and gyro).  The
+Schur complements need no inverse of ``Λ``, so a blind direction the
+registration knows nothing about (a featureless pipe's slide, zero
+information) keeps zero information.
 """
 
 from __future__ import annotations
@@ -41,7 +51,7 @@ from numpy.typing import ArrayLike
 
 from pipeslam.errors import InputError
 
-__all__ = ["blind_marginal_information", "cylinder_blind_information"]
+__all__ = ["axial_information", "blind_marginal_information", "cylinder_blind_information"]
 
 
 def blind_marginal_information(
@@ -81,7 +91,7 @@ def _blind_rows(d: np.ndarray, p: np.ndarray) -> np.ndarray:
 def cylinder_blind_information(
     information: ArrayLike, direction: ArrayLike, point: ArrayLike, *, floor_rel: float = 1e-9
 ) -> np.ndarray:
-    """ICP marginal information (6, 6) about the axis slide and the roll about the axis only.
+    """ICP marginal information (6, 6) about the slide along the axis only (module docstring).
 
     Parameters
     ----------
@@ -94,7 +104,17 @@ def cylinder_blind_information(
     """
     marginal = blind_marginal_information(information, direction, point)
     d = np.asarray(direction, dtype=float)
-    L = _blind_rows(d / np.linalg.norm(d), np.asarray(point, dtype=float))
+    axial_row = _blind_rows(d / np.linalg.norm(d), np.asarray(point, dtype=float))[1]
     sym = np.asarray(information, dtype=float)
     lam_max = max(float(np.linalg.eigvalsh(0.5 * (sym + sym.T))[-1]), 0.0)
-    return L.T @ marginal @ L + floor_rel * lam_max * np.eye(6)
+    return axial_information(marginal) * np.outer(axial_row, axial_row) + floor_rel * lam_max * np.eye(6)
+
+
+def axial_information(blind_marginal: ArrayLike) -> float:
+    """``λ_a`` (1/m²): the axial slide's information with the roll marginalised, from the (2, 2) ``Λ_c``.
+
+    Zero when the registration holds nothing along the axis (never negative).
+    """
+    m = np.asarray(blind_marginal, dtype=float)
+    roll = m[0, 1] ** 2 / m[0, 0] if m[0, 0] > 0.0 else 0.0
+    return max(float(m[1, 1] - roll), 0.0)

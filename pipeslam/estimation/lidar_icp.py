@@ -9,10 +9,11 @@ measurement and noise of a ``BetweenFactorPose3(X(k-1), X(k))``
 here before it enters the graph:
 
 * **no double count of the wall** (``blind_only``): where the previous
-  keyframe's axis is fitted, only the ICP's information about the slide
-  along the axis and the roll about it is kept
+  keyframe's axis is fitted, only the ICP's marginal information about the
+  slide along the axis is kept
   (:func:`pipeslam.factors.icp_blind.cylinder_blind_information`); the axis
-  factors hold the other four directions from the same wall points;
+  factors hold the four directions across it from the same wall points, the
+  IMU the roll;
 * **an axial check against the encoder**: with ``d`` the pipe axis in base
   ``k-1`` (base x without a fit), ``t`` the registered translation, ``m`` the
   dead-reckoned one and ``s`` the current encoder scale,
@@ -41,7 +42,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeslam.factors.icp import make_icp_factor
-from pipeslam.factors.icp_blind import blind_marginal_information, cylinder_blind_information
+from pipeslam.factors.icp_blind import (
+    axial_information,
+    blind_marginal_information,
+    cylinder_blind_information,
+)
 from pipeslam.frontend.icp_information import Registration
 from pipeslam.geometry import invert, transform_points
 
@@ -121,7 +126,7 @@ class IcpCheck:
         p_curr = transform_points(T_curr_prev, p_prev[None, :])[0]
         information = registration.information
         blind = blind_marginal_information(information, d_curr, p_curr)
-        info_axial = blind[1, 1] - (blind[0, 1] ** 2 / blind[0, 0] if blind[0, 0] > 0.0 else 0.0)
+        info_axial = axial_information(blind)
         var_icp = 1.0 / info_axial if info_axial > 0.0 else np.inf
         gap = float(d_prev @ (T[:3, 3] - encoder_scale * t_prev_curr_pred))
         z = gap / np.sqrt(var_icp + sigma_along_m**2)

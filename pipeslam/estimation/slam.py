@@ -13,7 +13,7 @@ the smoother differs, :mod:`pipeslam.estimation.smoother`):
 4. LiDAR only: the front end's registration of the keyframe against its
    local map, as a ``BetweenFactorPose3`` with the registration's
    information, checked against the encoder along the axis and, where the
-   axis is fitted, kept only along the axis and about it
+   axis is fitted, kept only along the axis (marginal information)
    (:mod:`pipeslam.estimation.lidar_icp`);
 5. the keyframe's local cylinder fit ties the pose to the current pipe piece's
    axis frame ``A(j)`` (exact axis-line factor, :mod:`pipeslam.factors.axis_line`,

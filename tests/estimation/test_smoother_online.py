@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import gtsam
 import numpy as np
+from pipeslam.factors.keys import R, X
 
 from pipeslam.estimation.smoother import BatchSmoother, OnlineSmoother
-from pipeslam.factors.keys import R, X
 
 
 def _chain(smoother: OnlineSmoother | BatchSmoother, n: int, step_m: float, sigma_step: float) -> None:

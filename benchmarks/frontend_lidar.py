@@ -1,6 +1,7 @@
 """Milliseconds and points per keyframe of the LiDAR front end, stage by stage.
 
-Run: ``.venv/bin/python benchmarks/frontend_lidar.py [--scenario lab] [--scans 60] [--seed 1]``.
+Run: ``.venv/bin/python benchmarks/frontend_lidar.py [--scenario lab] [--scans 60] [--seed 1]
+[--set frontend.lidar.key=value ...]``.
 Simulates the first ``--scans`` LiDAR frames of a scenario (fixed seed), runs
 :class:`pipeslam.frontend.lidar.LidarFrontend` on them with the true motion,
 over-counting travel by ``--overcount``, as the prediction, and prints, per keyframe on average: frames, raw points,
@@ -32,6 +33,7 @@ import numpy as np
 import open3d as o3d
 
 import pipeslam.frontend.lidar as lidar_stage
+import pipeslam.frontend.local_fit as local_fit
 from pipeslam.config import load_config
 from pipeslam.frontend.keyframes import KeyframeAggregator
 from pipeslam.frontend.lidar import LidarFrontend
@@ -74,12 +76,15 @@ def main() -> None:
     parser.add_argument(
         "--overcount", type=float, default=0.02, help="relative travel error of the prediction"
     )
+    parser.add_argument(
+        "--set", action="append", default=[], help="config override section.key=value (repeatable)"
+    )
     args = parser.parse_args()
 
     sim = simulate_mission(load_scenario(args.scenario), seed=args.seed)
     records = (m.record for m in sim.messages() if m.role == Role.LIDAR)
     scans = [r for r in itertools.islice(records, args.scans) if isinstance(r, LidarScan)]
-    config = load_config(base=sim.mission_config)
+    config = load_config(overrides=args.set, base=sim.mission_config)
 
     spent: dict[str, np.ndarray] = defaultdict(lambda: np.zeros(2))
     stages = (
@@ -102,6 +107,8 @@ def main() -> None:
     for owner, name, label in methods:
         if hasattr(owner, name):
             setattr(owner, name, _timed(spent, label, getattr(owner, name)))
+    if hasattr(local_fit, "_second_fit"):  # part of fit_local_pipe
+        local_fit._second_fit = _timed(spent, "  (bend test in it)", local_fit._second_fit)
 
     def truth_overcounted(t_ns: np.ndarray) -> np.ndarray:  # dead reckoning over-counting travel
         T = sim.truth_pose(t_ns)

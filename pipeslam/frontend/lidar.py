@@ -67,7 +67,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -224,7 +224,9 @@ class LidarFrontend:
             normals = radial_normals(points, fit.point_base, fit.direction_base)
             return predicted_radial_sigma(range_m, ray, normals, cfg.range_sigma_m, divergence)
 
-        prior = None if self._last is None else self._last.fit
+        prior = None
+        if self._last is not None and self._last.fit is not None:  # moved by the prediction
+            prior = _moved_fit(self._last.fit, invert(agg.T_odom_base) @ self._last.T_odom_base)
         fit, labels = fit_local_pipe(
             points,
             sigma_for(prior),
@@ -349,6 +351,27 @@ class LidarFrontend:
         wall = wall[np.random.default_rng(keyframe.t_ns).permutation(len(wall))]
         wall = wall[first_per_voxel(points[wall], self.cfg.source_voxel_m)]
         return np.sort(np.concatenate([wall, np.flatnonzero(~on_wall)]))
+
+
+def _moved_fit(fit: LocalPipeFit, T_curr_prev: FloatArray) -> LocalPipeFit:
+    """The previous keyframe's fit in the current base frame: ``p_curr = T_curr_prev · p_prev``.
+
+    The start of the next fit: the axis stays put in the odometry frame while
+    the base moves along it (and turns), so a start left in the previous base
+    frame is off by the motion's rotation times the range.
+    """
+    R, t = T_curr_prev[:3, :3], T_curr_prev[:3, 3]
+    second = None
+    if fit.second is not None:
+        point, direction, radius = fit.second
+        second = (R @ point + t, R @ direction, radius)
+    return replace(
+        fit,
+        point_base=R @ fit.point_base + t,
+        direction_base=R @ fit.direction_base,
+        T_base_axis=T_curr_prev @ fit.T_base_axis,
+        second=second,
+    )
 
 
 def _cylinder_covariance(fit: LocalPipeFit) -> FloatArray:

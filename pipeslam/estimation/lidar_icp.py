@@ -24,7 +24,13 @@ here before it enters the graph:
   holds nothing; :func:`pipeslam.factors.icp_blind.blind_marginal_information`)
   and over the last ``check_keyframes`` registrations the robust scale
   ``c = max(1, 1.4826·median|z|)``.  The information is multiplied by
-  ``information_scale / (c² · (1 + (z / (3c))²))``: a front end whose axial
+  ``information_scale / (n · c² · (1 + (z / (3c))²))``, ``n`` the keyframes
+  of the front end's local map: each keyframe is registered against the same
+  few predecessors, so consecutive registrations share their errors (measured
+  on sewer-32: after a standstill, 20 registrations in a row read the axial
+  step 2–16 mm short, and counted as independent they pulled the encoder
+  scale 2.5 % the wrong way), and as with the IMU's attitude factor one σ is
+  spread over the stretch instead of averaging them as independent.  A front end whose axial
   information is overconfident (a featureless pipe lets ICP slide) shows
   ``c`` well above 1 and loses weight as a whole, and one registration far
   outside the recent agreement (a slide, or a wheel slip the ICP is right
@@ -41,6 +47,7 @@ import gtsam
 import numpy as np
 from numpy.typing import NDArray
 
+from pipeslam.errors import EstimationError
 from pipeslam.factors.icp import make_icp_factor
 from pipeslam.factors.icp_blind import (
     axial_information,
@@ -82,11 +89,19 @@ class IcpCheck:
     check_keyframes : int
         Registrations over which the robust scale of ``z`` is taken.
     blind_only : bool
-        Keep only the axial and roll information where the previous axis is fitted.
+        Keep only the marginal axial information where the previous axis is fitted.
+    correlated_keyframes : int
+        Consecutive registrations whose errors are correlated (the front end's
+        local map of that many keyframes is the target of each): each one's
+        information is divided by this count, so a stretch of them counts as one.
     """
 
-    def __init__(self, information_scale: float, check_keyframes: int, blind_only: bool) -> None:
-        self._scale = information_scale
+    def __init__(
+        self, information_scale: float, check_keyframes: int, blind_only: bool, correlated_keyframes: int = 1
+    ) -> None:
+        if correlated_keyframes < 1:
+            raise EstimationError(f"correlated_keyframes must be >= 1, got {correlated_keyframes}")
+        self._scale = information_scale / correlated_keyframes
         self._blind_only = blind_only
         self._z: deque[float] = deque(maxlen=check_keyframes)
 

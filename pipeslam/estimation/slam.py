@@ -171,7 +171,10 @@ class PipeSlam:
             from pipeslam.frontend.lidar import LidarFrontend
 
             self._lidar = LidarFrontend(config)
-            self._icp = IcpCheck(est.icp_information_scale, est.icp_check_keyframes, est.icp_cylinder_blind_only)
+            self._icp = IcpCheck(
+                est.icp_information_scale, est.icp_check_keyframes, est.icp_cylinder_blind_only,
+                correlated_keyframes=config.frontend.lidar.local_map_keyframes,
+            )
             self._end: tuple[int, int] | None = None  # (end index, last keyframe that saw it)
             self._n_ends = 0
         elif sensor == "ring":

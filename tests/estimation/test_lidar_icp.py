@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import gtsam
 import numpy as np
+import pytest
 from pipeslam.factors.icp_blind import cylinder_blind_information
 from pipeslam.factors.keys import X
 
+from pipeslam.errors import EstimationError
 from pipeslam.estimation.lidar_icp import IcpCheck
 from pipeslam.frontend.icp_information import Registration
 
@@ -74,3 +76,19 @@ def test_a_slide_with_no_information_is_never_called_a_disagreement() -> None:
     )
     assert abs(icp.z) < 1e-3 and not icp.slid
     assert np.all(np.isfinite(_information(icp.factor)))
+
+
+def test_registrations_against_a_shared_local_map_count_as_one() -> None:
+    """With a 5-keyframe local map each registration keeps a fifth of its information."""
+    alone = IcpCheck(0.5, 5, blind_only=True)
+    shared = IcpCheck(0.5, 5, blind_only=True, correlated_keyframes=5)
+    reg = _registration(0.1, _SIGMAS)
+    a = alone.factor(X(0), X(1), reg, np.array([0.1, 0.0, 0.0]), 6e-4, 1.0, _AXIS)
+    b = shared.factor(X(0), X(1), reg, np.array([0.1, 0.0, 0.0]), 6e-4, 1.0, _AXIS)
+    assert b.weight == pytest.approx(a.weight / 5.0, rel=1e-12)
+    np.testing.assert_allclose(_information(b.factor), _information(a.factor) / 5.0, rtol=1e-9)
+
+
+def test_correlated_keyframes_must_be_positive() -> None:
+    with pytest.raises(EstimationError, match="correlated_keyframes must be >= 1, got 0"):
+        IcpCheck(0.5, 5, blind_only=True, correlated_keyframes=0)

@@ -333,7 +333,9 @@ def _lm_local(
 
     Each iteration solves ``(JᵀWJ + λ diag(JᵀWJ)) δ = −JᵀWe`` at ``x = (0, 0, R, 0, 0)``
     in the axis frame, moves the axis by ``δ`` and re-centres the frame on it; ``λ``
-    grows tenfold on a rejected step and shrinks tenfold on an accepted one.
+    grows tenfold on a rejected step and shrinks tenfold on an accepted one.  It stops
+    when a step's predicted or actual cost decrease is below 1e-12 of the cost, or
+    the step below 1e-10 (1 + R).
     Returns the axis point, direction, radius, iterations and whether it converged.
     """
     lam = 1e-3
@@ -346,6 +348,8 @@ def _lm_local(
         g = J.T @ (weights * e)
         while True:
             step = np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-12), -g)
+            if -float(g @ step) <= 1e-12 * max(cost, 1e-300):  # predicted gain: nothing left
+                return T[:3, 3], T[:3, 0], float(x[2]), iteration, True
             x_new = x + step
             p0 = T[:3, :3] @ np.array([0.0, x_new[0], x_new[1]]) + T[:3, 3]
             d_new = T[:3, :3] @ _direction(x_new[3], x_new[4])

@@ -11,7 +11,12 @@ runs parallel to the axis):
 2. in slices of ``slice_m`` along ``s`` (by default half the median distance
    of the points from the starting line, within 2 … 10 cm), move the axis to the slice's wall
    centroid (first round) or by the robust Fourier first harmonic ``(a₁, b₁)``
-   of ρ(θ) (later rounds, :mod:`pipeslam.analysis.harmonics`);
+   of ρ(θ) (later rounds, :mod:`pipeslam.analysis.harmonics`); a slice seen
+   on only part of its clock (the hidden inner wall of an elbow seen by a
+   ring sensor: the harmonics are not fixed there) is centred by a circle of
+   the neighbouring full slices' radius fitted to the arc it shows
+   (:func:`_partial_centres`), so the axis follows the elbow instead of
+   cutting its corner with a chord;
 3. take the running median of these shifts over ``smooth_slices`` slices
    (a junction's branch or a defect in one slice does not move the axis),
    smooth the slice centres (Savitzky–Golay, quadratic, so bends keep their
@@ -34,7 +39,7 @@ from scipy.ndimage import median_filter
 from scipy.signal import savgol_filter
 from scipy.spatial import cKDTree
 
-from pipeslam.analysis.harmonics import fit_harmonics
+from pipeslam.analysis.harmonics import fit_harmonics, group_median
 from pipeslam.errors import EstimationError, InputError
 
 __all__ = ["Centerline", "WallCoordinates", "build_centerline", "project_points"]
@@ -121,6 +126,66 @@ def project_points(centerline: Centerline, points_map: FloatArray) -> WallCoordi
         rho_m=np.linalg.norm(d, axis=1),
         station=k.astype(np.int64),
     )
+
+
+#: 30° clock sectors a partly seen slice must fill to be centred (an arc of 90°)
+_MIN_PARTIAL_SECTORS = 3
+
+
+def _partial_centres(
+    idx: IntArray,
+    n_slices: int,
+    theta_rad: FloatArray,
+    rho_m: FloatArray,
+    use: NDArray[np.bool_],
+    radius_m: FloatArray,
+    min_points: int,
+    iterations: int = 6,
+) -> FloatArray:
+    """Centre offsets (S, 2) along (up, right) of slices seen on part of the clock; NaN elsewhere.
+
+    A slice's points in its cross-section, ``q = ρ (cos θ, sin θ)`` (up, right),
+    are fitted by a circle of the known radius ``radius_m[j]`` (m, from the
+    neighbouring fully seen slices): Gauss–Newton on the residuals
+    ``e = ‖q − c‖ − R`` over the centre ``c`` (2 parameters, well posed on an
+    arc of 90° or more), Tukey-weighted (c = 4.685 × 1.4826·MAD of the slice's
+    residuals) after the first round.  Slices with fewer than ``min_points``
+    used points, fewer than ``_MIN_PARTIAL_SECTORS`` sectors or a non-finite
+    radius get NaN.
+    """
+    ok = use & np.isfinite(rho_m) & (idx >= 0) & (idx < n_slices)
+    j, th, r = idx[ok], theta_rad[ok], rho_m[ok]
+    q = np.stack([r * np.cos(th), r * np.sin(th)], axis=1)
+    sector = np.floor(th / (np.pi / 6)).astype(np.int64) % 12
+    filled = np.bincount(j * 12 + sector, minlength=n_slices * 12).reshape(n_slices, 12)
+    sectors = (filled > 0).sum(axis=1)
+    fit = (np.bincount(j, minlength=n_slices) >= min_points) & (sectors >= _MIN_PARTIAL_SECTORS)
+    fit &= np.isfinite(radius_m)
+    c = np.zeros((n_slices, 2))
+    w = np.ones(len(j))
+    for it in range(iterations):
+        v = q - c[j]
+        dist = np.maximum(np.linalg.norm(v, axis=1), 1e-9)
+        e = dist - np.nan_to_num(radius_m)[j]
+        if it > 0:
+            scale = 1.4826 * group_median(np.abs(e), j, n_slices)
+            u = e / (4.685 * np.maximum(np.nan_to_num(scale), 1e-6)[j])
+            w = np.where(np.abs(u) < 1.0, (1.0 - u**2) ** 2, 0.0)
+        g = -v / dist[:, None]  # ∂e/∂c
+        n11, n12, n22 = (
+            np.bincount(j, weights=w * a * b, minlength=n_slices)
+            for a, b in ((g[:, 0], g[:, 0]), (g[:, 0], g[:, 1]), (g[:, 1], g[:, 1]))
+        )
+        b1, b2 = (np.bincount(j, weights=-w * g[:, i] * e, minlength=n_slices) for i in range(2))
+        det = n11 * n22 - n12**2
+        solvable = fit & (det > 1e-12 * np.maximum(n11 + n22, 1e-30) ** 2)
+        step = (
+            np.stack([n22 * b1 - n12 * b2, n11 * b2 - n12 * b1], axis=1)
+            / np.where(det == 0, 1.0, det)[:, None]
+        )
+        c += np.where(solvable[:, None], step, 0.0)
+        fit &= solvable
+    return np.where(fit[:, None], c, np.nan)
 
 
 def _initial_polyline(positions: FloatArray, points_map: FloatArray) -> FloatArray:
@@ -218,7 +283,16 @@ def build_centerline(
                 min_points=min_points,
                 mask=use,
             )
-            offset, radius = fit.coeffs[:, 1:3], fit.coeffs[:, 0]
+            offset, radius = fit.coeffs[:, 1:3].copy(), fit.coeffs[:, 0].copy()
+            full = np.isfinite(radius)
+            # partly seen slices: a circle of the neighbouring full slices' radius
+            if np.count_nonzero(full) >= 2 and not full.all():
+                r_near = np.interp(s_mid, s_mid[full], radius[full])
+                partial = _partial_centres(
+                    idx, n_slices, np.radians(wc.clock_deg), wc.rho_m, use, r_near, min_points
+                )
+                fill = ~full & np.isfinite(partial[:, 0])
+                offset[fill], radius[fill] = partial[fill], r_near[fill]
         good = (count >= max(min_points, 0.5 * np.median(count[count > 0]))) & np.isfinite(
             offset[:, 0]
         )

@@ -18,7 +18,7 @@ The recipe:
    a bend), bends from the centreline (:mod:`~pipeslam.analysis.bends`); an open
    end where the far limit of view stops advancing with the robot (needs
    ``point_pose_index``; :func:`~pipeslam.analysis.ends.open_end`);
-5. the profile, segments, mission diameter and RMSE
+5. the profile (masked inside bends), segments, mission diameter and RMSE
    (:mod:`~pipeslam.analysis.profile`, :mod:`~pipeslam.analysis.segments`).
 """
 
@@ -214,7 +214,7 @@ def analyze(products: RunProducts, config: PipeslamConfig) -> PipeAnalysis:
         s_pose = project_points(cl, products.trajectory.positions).chainage_m
         end = open_end(grid, wc.chainage_m, products.point_pose_index, s_pose, cfg.end_min_travel_m)
         wall += [end] if end is not None else []
-    profile = compute_profile(sections, grid, flagged)
+    profile = compute_profile(sections, grid, flagged, bends)
     anomalies = sorted(wall + bends, key=lambda a: a.chainage_m)
     segments, rmse, segment_notes = build_segments(
         products.pieces, anomalies, profile, cl, pts, wc.chainage_m, mask, cfg.segment_max_length_m

@@ -12,16 +12,23 @@ masked; :mod:`pipeslam.analysis.deviation`):
   A_ref = ½∫ρ_ref² dθ taken by flagged inward anomalies:
   ΔA = Σ_cells (ρ_ref·δ − δ²/2) Δθ over cells with deviation δ > 0, averaged
   over the grid rows inside the slice.
+
+Inside a bend (a slice overlapping a bend's extent ``[start_m, end_m]``) the
+wall is a torus, not a straight cylinder, and a sensor that cannot see the
+bend's inner wall leaves the section half fitted: the slice is marked
+``in_bend`` = 1 and its diameter, σ, ovality and extremes are NaN (masked).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from pipeslam.analysis.anomalies import Anomaly
 from pipeslam.analysis.deviation import SliceSections, WallGrid
 from pipeslam.analysis.harmonics import design_matrix
 
@@ -38,12 +45,16 @@ PROFILE_COLUMNS = (
     "max_diameter_m",
     "capacity_loss",
     "n_points",
+    "in_bend",
 )
 
 
 @dataclass(frozen=True, slots=True)
 class Profile:
-    """Per-slice columns (all (S,)); NaN where a slice had too few points."""
+    """Per-slice columns (all (S,)); NaN where a slice had too few points or lies in a bend.
+
+    ``in_bend`` is 1.0 for a slice overlapping a bend (its section masked), else 0.0.
+    """
 
     chainage_m: FloatArray
     diameter_m: FloatArray
@@ -53,9 +64,10 @@ class Profile:
     max_diameter_m: FloatArray
     capacity_loss: FloatArray
     n_points: NDArray[np.int64]
+    in_bend: FloatArray
 
     def table(self) -> FloatArray:
-        """(S, 8) array in :data:`PROFILE_COLUMNS` order."""
+        """(S, 9) array in :data:`PROFILE_COLUMNS` order."""
         return np.stack(
             [np.asarray(getattr(self, c), dtype=float) for c in PROFILE_COLUMNS], axis=1
         )
@@ -73,9 +85,19 @@ def _through_axis(coeffs: FloatArray, n_angles: int = 180) -> FloatArray:
     return 2.0 * (np.where(even, coeffs, 0.0) @ A.T)
 
 
-def compute_profile(sections: SliceSections, grid: WallGrid, flagged: NDArray[np.bool_]) -> Profile:
-    """The profile of every slice (see module docstring)."""
-    c = sections.fit.coeffs
+def compute_profile(
+    sections: SliceSections,
+    grid: WallGrid,
+    flagged: NDArray[np.bool_],
+    bends: Sequence[Anomaly] = (),
+) -> Profile:
+    """The profile of every slice (see module docstring); slices overlapping ``bends`` are masked."""
+    lo = sections.chainage_m - 0.5 * sections.step_m
+    hi = sections.chainage_m + 0.5 * sections.step_m
+    in_bend = np.zeros(len(lo), dtype=bool)
+    for b in bends:
+        in_bend |= (hi > b.start_m) & (lo < b.end_m)
+    c = np.where(in_bend[:, None], np.nan, sections.fit.coeffs)
     d_theta = _through_axis(c)
     d_max, d_min = d_theta.max(axis=1), d_theta.min(axis=1)
     ovality = (d_max - d_min) / (0.5 * (d_max + d_min))
@@ -92,10 +114,11 @@ def compute_profile(sections: SliceSections, grid: WallGrid, flagged: NDArray[np
     return Profile(
         chainage_m=sections.chainage_m,
         diameter_m=2.0 * a0,
-        diameter_sigma_m=2.0 * np.sqrt(sections.fit.cov[:, 0, 0]),
+        diameter_sigma_m=np.where(in_bend, np.nan, 2.0 * np.sqrt(sections.fit.cov[:, 0, 0])),
         ovality=ovality,
         min_diameter_m=d_min,
         max_diameter_m=d_max,
         capacity_loss=np.where(np.isfinite(a0), capacity, np.nan),
         n_points=sections.fit.count,
+        in_bend=in_bend.astype(float),
     )

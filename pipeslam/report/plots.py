@@ -127,7 +127,7 @@ def plot_plan_side(run: RunFiles, colormap: str, range_m: float) -> str:
 
 
 def plot_profile(run: RunFiles) -> str:
-    """Diameter with its 2σ band and the segments' diameters ± 2σ; ovality; capacity loss."""
+    """Diameter with its 2σ band and the segments' diameters ± 2σ; ovality; capacity loss; bends shaded."""
     p = run.profile
     s, d, sd = p["chainage_m"], p["diameter_m"] * 1000, p["diameter_sigma_m"] * 1000
     fig = Figure(figsize=(11, 8))
@@ -149,6 +149,19 @@ def plot_profile(run: RunFiles) -> str:
     a3.plot(s, p["capacity_loss"] * 100, color="tab:red", lw=1)
     a3.set_ylabel("capacity loss [%]")
     a3.set_xlabel("chainage [m]")
+    bends = [a for a in run.report.get("anomalies", []) if a.get("kind") == "bend"]
+    for i, b in enumerate(bends):  # the profile is masked there: the wall is no straight cylinder
+        for ax in (a1, a2, a3):
+            ax.axvspan(
+                b["start_m"],
+                b["end_m"],
+                color="tab:orange",
+                alpha=0.15,
+                lw=0,
+                label="in bend (not profiled)" if ax is a1 and i == 0 else None,
+            )
+    if bends:
+        a1.legend(loc="best", fontsize=8)
     return _png(fig)
 
 

@@ -5,10 +5,12 @@ Run: ``.venv/bin/python benchmarks/scaling.py [--scenario long] [--lengths 10 10
 
 For each length L the scenario is simulated with ``pipeslam simulate SCENARIO
 --set length_m=L`` (a child process; reused when ``--work`` already holds
-it) and then run once per mode, each run in its own child process doing
-what ``pipeslam run --mode MODE`` does (:func:`pipeslam.pipeline.run_mission`).
-Each stage (estimate, windowed analysis, output files) is timed and the
-peak memory recorded after it.  From each run: the keyframes' update times (``RunProducts.keyframe_update_s``:
+it) and then run once per mode, each run in its own child process calling
+what ``pipeslam run --mode MODE`` calls (:func:`pipeslam.pipeline.run_mission`,
+whose ``on_stage`` hook marks each stage's end).  Each stage (estimate,
+windowed analysis, output files) is timed (wall and CPU) and its own peak
+memory recorded (``VmHWM``, reset at each stage's end); each analysis
+window's wall and CPU time and point count are kept too.  From each run: the keyframes' update times (``RunProducts.keyframe_update_s``:
 front end plus graph update per keyframe; in batch mode the final
 whole-mission solve is not in them but in the estimate's runtime), their
 median and 99th percentile, the estimate's runtime, the whole run's wall

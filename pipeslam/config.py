@@ -134,8 +134,8 @@ class LidarFrontendConfig(_Section):
         0.02, gt=0.0, description="LiDAR front end: only single-return voxels alone in a cube of this edge are judged outliers"
     )
     voxel_m: float = Field(0.01, ge=0.0, description="keyframe voxel size (0 = no downsampling)")
-    raw_keep_fraction: float = Field(
-        1.0, gt=0.0, le=1.0, description="LiDAR front end: share of each scan's raw points kept (random, before deskew)"
+    scan_max_points: int = Field(
+        2500, ge=0, description="LiDAR front end: a scan's points beyond tags and range gate thinned at random to about this many before deskew (0 = all)"
     )
     deskew: bool = Field(True, description="motion-compensate points with per-point times")
     deskew_knots: int = Field(16, ge=2, description="predicted poses sampled across a frame")

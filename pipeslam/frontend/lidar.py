@@ -159,7 +159,7 @@ class LidarFrontend:
     def add_scan(self, scan: LidarScan, poses_at: PosesAt) -> LidarKeyframe | None:
         """Take one scan; return the keyframe it closes, if any."""
         clean = preprocess_scan(
-            scan, self.config, outliers=False, keep_fraction=self.cfg.raw_keep_fraction
+            scan, self.config, outliers=False, max_points=self.cfg.scan_max_points
         )
         if len(clean.points_lidar) == 0:
             log.debug(

@@ -223,15 +223,17 @@ def voxel_downsample_indexed(
 
 
 def preprocess_scan(
-    scan: LidarScan, config: PipeslamConfig, *, outliers: bool = True, keep_fraction: float = 1.0
+    scan: LidarScan, config: PipeslamConfig, *, outliers: bool = True, max_points: int = 0
 ) -> CleanScan:
     """Apply tag filter, range gate and statistical outlier removal to one scan (LiDAR frame).
 
     ``outliers=False`` skips the outlier removal (the LiDAR front end runs it
-    once per keyframe, on the voxelised cloud).  ``keep_fraction`` < 1 first
-    keeps each point with that probability (a draw seeded by the scan time;
-    ``dropped["decimate"]`` counts the rest): the MID-70 pattern is dense, and
-    every later step costs per point.
+    once per keyframe, on the voxelised cloud).  ``max_points`` > 0: when more
+    than that many points pass the tag filter and range gate, each is kept
+    with probability ``max_points / n`` (a draw seeded by the scan time;
+    ``dropped["decimate"]`` counts the rest): a MID-70 frame holds 8-9k, its
+    keyframes fill 1 cm voxels several times over, and every later step costs
+    per point.  A sparser sensor is left as it is.
     """
     points = np.asarray(scan.points, dtype=float)
     if points.ndim != 2 or points.shape[1] != 3:
@@ -246,15 +248,16 @@ def preprocess_scan(
     lc, fc = config.lidar, config.frontend.lidar
     keep = tag_mask(scan.tag, lc.keep_tags, len(points))
     dropped = {"tag": int((~keep).sum())}
-    if keep_fraction < 1.0:
-        if not 0.0 < keep_fraction:
-            raise InputError(f"keep_fraction must lie in (0, 1], got {keep_fraction}")
-        drawn = np.random.default_rng(scan.t_ns).random(len(points)) < keep_fraction
-        dropped["decimate"] = int((keep & ~drawn).sum())
-        keep &= drawn
     in_range = range_mask(points, lc.min_range_m, lc.max_range_m)
     dropped["range"] = int((keep & ~in_range).sum())
     keep &= in_range
+    if max_points < 0:
+        raise InputError(f"max_points must be >= 0, got {max_points}")
+    n_valid = int(keep.sum())
+    if 0 < max_points < n_valid:
+        drawn = np.random.default_rng(scan.t_ns).random(len(points)) < max_points / n_valid
+        dropped["decimate"] = int((keep & ~drawn).sum())
+        keep &= drawn
     idx = np.flatnonzero(keep)
     if fc.sor_enabled and outliers:
         inl = statistical_outlier_mask(points[idx], fc.sor_neighbors, fc.sor_std_ratio)

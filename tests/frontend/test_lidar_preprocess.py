@@ -71,7 +71,7 @@ def test_preprocess_applies_tag_range_and_outliers():
     }
 
 
-def test_decimation_keeps_the_asked_share_of_the_tagged_and_ranged_points():
+def test_decimation_thins_dense_scans_to_about_max_points_and_leaves_sparse_ones():
     rng = np.random.default_rng(11)
     n = 20_000
     points = rng.uniform(-5.0, 5.0, (n, 3))
@@ -79,18 +79,20 @@ def test_decimation_keeps_the_asked_share_of_the_tagged_and_ranged_points():
     scan = LidarScan(t_ns=7, points=points, point_offset_ns=np.arange(n, dtype=np.int64), tag=tags)
     config = load_config(overrides=["lidar.min_range_m=0.0", "lidar.max_range_m=100.0"])
     full = preprocess_scan(scan, config, outliers=False)
-    part = preprocess_scan(scan, config, outliers=False, keep_fraction=0.3)
-    m = len(full.points_lidar)
-    assert abs(len(part.points_lidar) - 0.3 * m) < 5.0 * np.sqrt(m * 0.3 * 0.7)  # binomial
+    part = preprocess_scan(scan, config, outliers=False, max_points=5000)
+    m, p = len(full.points_lidar), 5000 / len(full.points_lidar)
+    assert abs(len(part.points_lidar) - 5000) < 5.0 * np.sqrt(m * p * (1 - p))  # binomial
     assert part.dropped["decimate"] == m - len(part.points_lidar)
     assert part.dropped["tag"] == full.dropped["tag"]
     # a subset of the same points with their own times, the same draw on every call
     kept = np.searchsorted(full.point_t_ns, part.point_t_ns)
     np.testing.assert_array_equal(full.points_lidar[kept], part.points_lidar)
-    again = preprocess_scan(scan, config, outliers=False, keep_fraction=0.3)
+    again = preprocess_scan(scan, config, outliers=False, max_points=5000)
     np.testing.assert_array_equal(again.point_t_ns, part.point_t_ns)
-    with pytest.raises(InputError, match=r"keep_fraction must lie in \(0, 1\], got 0.0"):
-        preprocess_scan(scan, config, keep_fraction=0.0)
+    sparse = preprocess_scan(scan, config, outliers=False, max_points=m)
+    assert len(sparse.points_lidar) == m and "decimate" not in sparse.dropped
+    with pytest.raises(InputError, match=r"max_points must be >= 0, got -1"):
+        preprocess_scan(scan, config, max_points=-1)
 
 
 def test_preprocess_names_the_bad_scan():

@@ -33,10 +33,21 @@ what stands out, soft-thresholded at ``threshold`` (in σ):
 
 For pure noise ``E[ẑ²] ≈ 0.046`` at a threshold of 1.5, so two unrelated
 profiles correlate to almost nothing; the profile is stored sparse (the
-non-zero bins only).  Measured on the tuning mission sewer-32 (195
-keyframes, about 13k points each, 2.5 mm bins): about 5 % of the bins
-are non-zero, and matched pairs found the true relative shift with a
-median error of −0.06 mm and a robust spread of 0.9 mm.
+non-zero bins only).
+
+Measured (``/tmp`` scripts against ``truth.tum``, pairs 0.5–1.35 m apart,
+links as :mod:`pipeslam.estimation.axial_links` makes them):
+
+* the keyframe's 1 cm voxel centroids (``LidarKeyframe.points_base``,
+  ~13k points), sewer-32 (tuning; min score 40, ratio 0.45): 375 links,
+  error rms 0.35 mm, max 1.1 mm, but nearly all from the far end of the wall
+  band (the pipe's end, seen from up to 7 m: 98 % of the correlation in 40
+  sampled links came from the profile's last 0.1 m); the joints alone gave
+  no reliable link: the voxel centroids smear their 5–10 mm hole;
+* the keyframe's points before voxelisation (~46k), a 3.5 m sewer stretch
+  across its 15 cm slip (``sewer --seed 7 --set robot.start_m=12.8
+  robot.travel_m=3.5``): 110 links from keyframe 4 on, joints included,
+  error rms 0.76 mm, max 2.2 mm (min score 10, ratio 0.45).
 """
 
 from __future__ import annotations

@@ -2,7 +2,8 @@
 
 The recipe for each scan (``LidarFrontend.add_scan``):
 
-1. preprocess in the LiDAR frame (tags, range gate),
+1. preprocess in the LiDAR frame (tags, range gate; a dense scan thinned at
+   random to about ``scan_max_points``),
 2. deskew with per-point times and the caller's predicted motion into the
    odometry frame,
 3. aggregate until the keyframe's travel, rotation or time limit is reached;
@@ -42,25 +43,23 @@ and for each keyframe that closes:
 ``T_base_lidar`` is ``config.lidar.extrinsic.T_base_sensor``.
 
 Performance (``benchmarks/frontend_lidar.py --scans 150``: lab seed 1, 2 %
-travel over-count, 14 keyframes of about 10 frames / 77k raw points, 17k
-voxels; CPU time, and in units of the benchmark's fixed baseline workload
-timed in the same process, since the machine is shared and was loaded 4-6x
-during these runs).  Two versions ago: 740 ms per second of data (12.2
-baselines).  Previous version: 206 ms (3.35 baselines per second of data):
-outlier removal 48 ms per keyframe, ICP 41, local fit 21, deskew 17 (with
-the prediction), voxelising 17, and about 60 ms of point transforms that
-OpenBLAS split over threads (``p @ R.T`` on 76k points: 25 ms of CPU instead
-of 3 on this busy machine), voxel draws, rays and map upkeep.  Now: 74-97
-ms over three runs (1.18-1.37 baselines, 2.5-2.8x faster): local fit 19-23
-(fit_cylinder on 5000 points, 3-4 gate rounds), ICP 11-14 (stops at a 0.1
-chi-square step, 3-6 iterations instead of up to 30), deskew 7-12
-(interpolated rotation vectors, no per-point matrices), outlier removal 7-9
-(the statistic on ~1.3k isolated single returns and a 1000-point sample
-instead of all 20k voxels), voxelising 6-8 (one sort), preprocess 3-4,
-about 15-20 of map normals, wall thinning, map
-upkeep, noise prediction and labels.  Point transforms go through
-:mod:`pipeslam.frontend.lidar_points` (numpy's einsum above 10k rows).
-Still 2.5-3x short of the 30 ms per second of data that 20x real time needs.
+travel over-count, 14 keyframes of about 10 frames / 77k raw points; CPU
+time, and in units of the benchmark's fixed baseline workload timed in the
+same process, since the machine is shared).  Two versions ago: 206 ms per
+second of data (3.35 baselines).  Previous version, re-measured at load
+~13: 87.7 ms per keyframe, 1.29 baselines per second of data (17.2k voxels;
+local fit 21.9, deskew 16.4 with the prediction, registration 11.3, outlier
+removal 9.4, voxelising 7.2, preprocess 3.2).  Now, same load: 68.7 ms per
+keyframe, 0.91 baselines per second of data (1.4x): scans thinned to ~2500
+points (10.7k voxels), the fit's gate settled on 1500 points first and its
+LM stopped when the predicted gain vanishes, the fit started from the last
+one moved by the prediction; local fit 15.5, deskew 12.8 (mostly the
+prediction), registration 12.2, outlier removal 8.2, preprocess 4.7,
+voxelising 2.5.  Inside ``pipeslam run`` (estimator included) the estimate's
+CPU per second of data fell 136 -> 95 ms on lab-31, 287 -> 162 ms on demo
+seed 5 (twice lab's per second: the robot is 2.5x faster, so there are 2.7
+keyframes per second against 1, and its off-wall points send the bend test
+to a RANSAC), 158 -> 115 ms on lab-43; 20x real time needs 50.
 """
 
 from __future__ import annotations

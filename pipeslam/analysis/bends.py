@@ -124,7 +124,7 @@ def detect_bends(cl: Centerline, cfg: AnalysisConfig) -> list[Anomaly]:
                 clock,
                 0.0,
                 length,
-                0.0,
+                360.0,  # the whole section turns
                 mid - length / 2,
                 mid + length / 2,
                 {"bend_angle_deg": float(np.degrees(angle)), "bend_radius_m": length / angle},

@@ -103,7 +103,7 @@ def plot_plan_side(run: RunFiles, colormap: str, range_m: float) -> str:
     scale = max(1.0, round(0.25 * radius / (2 * sig_max))) if sig_max > 0 else 1.0
     every = max(1, len(pos) // 40)
     fig = Figure(figsize=(11, 7.5))
-    a1, a2 = fig.subplots(2, 1)
+    a1, a2 = fig.subplots(2, 1, gridspec_kw={"hspace": 0.35})  # the side view's title clears x [m]
     for ax, (u, v), label in (
         (a1, (xyz[:, 0], xyz[:, 1]), ("x [m]", "y [m]")),
         (a2, (s_pts, xyz[:, 2]), ("chainage [m]", "z [m]")),

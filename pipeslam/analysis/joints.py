@@ -18,7 +18,14 @@ the survey of the share past t, so the rate comes from the run itself), summed
 over the window with the one view that adds most left out (viewing poses less
 than ``joint_view_cell_m`` apart along the pipe, chained, are one view), divided
 by the mean ring count of the rest, less the median of that over ±2.5
-``joint_max_length_m`` (a broad rise, such as a deposit's edge, is no gap).  A
+``joint_max_length_m`` (a broad rise, such as a deposit's edge, is no gap).
+On a map whose views overlap, a joint must also step outward where the clean
+wall does not: the excess of the points seen from *quiet* view distances
+(p(d) ≤ 5 %) alone, per their mean ring count, must reach 0.01.  Near, grazing
+views (p of 10–20 % at 0.2–0.45 m, and varying along the pipe) can pile up an
+excess by themselves: sewer-32's false joint at 9.06 m scored 0.044 from them
+while no view from 0.5 m on saw an outward point there (quiet excess −0.002;
+its real joints 0.03–0.18).  A
 joint is seen stepping out from several poses; one view's pile, however large,
 then adds nothing.  Windows seen from fewer than ``_MIN_VIEWS`` views keep f
 where that is how the map was seen (the median window has fewer views: a ring
@@ -98,7 +105,9 @@ def detect_joints(
     joint = frac >= cfg.joint_min_fraction
     details = {"outward_fraction": frac}
     if view_chainage_m is not None:
-        excess, n_views = _view_excess(ring, n, out, s, view_chainage_m[ok], cfg.joint_view_cell_m)
+        excess, n_views, quiet = _view_excess(
+            ring, n, out, s, view_chainage_m[ok], cfg.joint_view_cell_m
+        )
         # above the local background (the median over ±2.5 joint lengths): a broad rise is no joint
         half = round(2.5 * cfg.joint_max_length_m / step)
         excess = excess - median_filter(excess, size=2 * half + 1, mode="nearest")
@@ -108,10 +117,13 @@ def detect_joints(
             # a map whose views overlap (a forward LiDAR): a window seen from fewer views lies
             # where the survey thins (its ends, one standstill's view), and its point share is
             # the very pile the excess discounts, so it is not judged at all
-            joint = multi & (excess >= cfg.joint_min_excess)
+            # and a gap steps outward also where the clean wall does not: an excess built only
+            # from near, grazing views (their own rate 10-20 % and varying) is no gap
+            joint = multi & (excess >= cfg.joint_min_excess) & (quiet >= _MIN_QUIET_EXCESS)
         else:  # each ring seen about once (a ring sensor): the point share is all there is
             joint = np.where(multi, excess >= cfg.joint_min_excess, joint)
         details["outward_excess"] = np.where(multi, excess, np.nan)
+        details["quiet_excess"] = quiet
     runs, n_runs = label(inside & joint)
     joints: list[Anomaly] = []
     for k in range(1, n_runs + 1):
@@ -151,6 +163,10 @@ _RATE_STRETCH_M = 1.0  # stretches of the survey over which p(d) is taken, then 
 _MIN_RATE_POINTS = 50  # points a (stretch, view bin) needs to give a share
 _MIN_VIEW_POINTS = 10  # points a view needs in a window to count as one
 _MIN_VIEWS = 3  # views a window needs to be judged by its excess
+_QUIET_RATE = (
+    0.05  # view distances where the clean wall steps outward at most this often are "quiet"
+)
+_MIN_QUIET_EXCESS = 0.01  # excess a joint must also show from its quiet view distances alone
 
 
 def _view_excess(
@@ -160,9 +176,11 @@ def _view_excess(
     s: FloatArray,
     s_view: FloatArray,
     cell_m: float,
-) -> tuple[FloatArray, NDArray[np.int64]]:
+) -> tuple[FloatArray, NDArray[np.int64], FloatArray]:
     """Per window k (rings k, k + 1): the outward excess over p(view distance) with the
-    view adding most left out, per mean ring count of the rest; and the views seeing it."""
+    view adding most left out, per mean ring count of the rest; the views seeing it; and
+    the excess of the points seen from quiet distances (p(d) ≤ ``_QUIET_RATE``) alone,
+    per their mean ring count (NaN where no such point)."""
     d_bin = np.floor((s - s_view) / _VIEW_BIN_M).astype(np.int64)
     d_bin -= d_bin.min()
     n_d = int(d_bin.max()) + 1
@@ -176,6 +194,12 @@ def _view_excess(
     rate = np.full(n_d, float(n_out.sum() / count.sum()))  # bins no stretch fills: the mean rate
     rate[seen] = np.nanmedian(share[:, seen], axis=0)
     excess = out - rate[d_bin]
+    quiet = rate[d_bin] <= _QUIET_RATE
+    q_window = np.concatenate([ring[quiet], ring[quiet] - 1])
+    q_keep = (q_window >= 0) & (q_window < n)
+    q_sum = np.bincount(q_window[q_keep], weights=np.tile(excess[quiet], 2)[q_keep], minlength=n)
+    q_count = np.bincount(q_window[q_keep], minlength=n).astype(float)
+    quiet_excess = np.where(q_count > 0, q_sum / np.maximum(0.5 * q_count, 1.0), np.nan)
     # views: viewing chainages chained while consecutive ones are < cell_m apart (a standstill is one)
     stops = np.unique(s_view)
     chain = np.concatenate([[0], np.cumsum(np.diff(stops) >= cell_m)])
@@ -197,7 +221,7 @@ def _view_excess(
     top = c_window[first] == np.arange(n)
     summed -= np.where(top, c_excess[first], 0.0)
     total -= np.where(top, c_count[first], 0.0)
-    return summed / np.maximum(0.5 * total, 1.0), n_views
+    return summed / np.maximum(0.5 * total, 1.0), n_views, quiet_excess
 
 
 def _clock_of(v: FloatArray, up: FloatArray, right: FloatArray) -> float:

@@ -171,3 +171,25 @@ def test_a_pile_seen_by_one_view_where_the_survey_thins_is_no_joint():
     }
     found = detect_joints(s, clock, dev, 0.001, (0.0, 6.0), cfg, view)
     assert len(found) == 1 and found[0].chainage_m == pytest.approx(4.505, abs=0.01)
+
+
+def test_an_excess_only_near_grazing_views_show_is_no_joint():
+    """sewer-32's false joint at 9.06 m: its excess came only from views 0.2-0.45 m away, where
+    the clean wall itself steps outward 10-20 % of the time, while every view from 0.5 m on saw
+    no outward point there.  Here a robot creeping off a stop sees 3.70 … 3.71 m from four near
+    poses (0.30-0.49 m, 750 points each), 60 % of those points outward against their 30 %
+    rate: the view excess alone (0.42 there) called it a joint; the excess from the quiet
+    distances (where the clean wall is not outward) does not, and the real gap, seen stepping
+    out from every view, stays."""
+    cfg = PipeslamConfig().analysis
+    rng = np.random.default_rng(7)
+    s, clock, dev, view = _near_biased_wall(rng)
+    views = np.repeat([3.22, 3.28, 3.34, 3.40], 750)
+    s_near = rng.uniform(3.70, 3.71, len(views))
+    dev_near = rng.normal(0.0, 0.001, len(views)) - 0.006 * (rng.random(len(views)) < 0.6)
+    s, view = np.concatenate([s, s_near]), np.concatenate([view, views])
+    clock = np.concatenate([clock, rng.uniform(0.0, 360.0, len(views))])
+    dev = np.concatenate([dev, dev_near])
+    found = detect_joints(s, clock, dev, 0.001, (0.0, 6.0), cfg, view)
+    assert len(found) == 1 and found[0].chainage_m == pytest.approx(4.505, abs=0.01)
+    assert found[0].details["quiet_excess"] >= 0.1

@@ -53,6 +53,7 @@ from pipeslam.analysis.profile import Profile
 from pipeslam.analysis.segments import Segment, mission_diameter, residual_sums
 from pipeslam.config import PipeslamConfig
 from pipeslam.errors import ConfigError, EstimationError
+from pipeslam.memory import release_free_memory
 from pipeslam.products import RunProducts
 from pipeslam.types import Trajectory
 
@@ -427,6 +428,10 @@ def analyze_mission(
         if not last:  # the next window's chainage 0 is its first pose, placed on this centreline
             offset += chainage(int(np.searchsorted(travel, travel[k_hi] - overlap_m)))
             s_lo = s_hi
+        # the next window must not find this one's analysis still held, nor its freed heap
+        # kept resident (glibc keeps freed blocks < 32 MB: ~100 MB a window at 1.8e4 points/m)
+        del a, window, chainage
+        release_free_memory()
     if not stitch.stations:
         raise EstimationError(
             f"no analysis window could be analysed: {'; '.join(stitch.notes[1:])}"

@@ -227,7 +227,10 @@ def keyframe_profile(points_base: FloatArray, fit: LocalPipeFit | None, est: Est
     pile need the keyframe's points before voxelisation (measured on a short
     sewer mission: 1 cm voxel centroids gave no joint link, the raw points
     55 links with 0.9 mm rms error); voxel centroids still carry the far end
-    of the wall band (a pipe end, a deflected joint).
+    of the wall band (a pipe end, a deflected joint).  The front end's scan
+    thinning (``frontend.lidar.scan_max_points``, 2500 of a MID-70 frame's
+    8-9k points) takes the joints away again: the same stretch with 30 % of
+    the raw points gave links only where the pipe's end was in view.
     """
     if fit is None or fit.shape in ("bend", "unknown"):
         return None

@@ -226,7 +226,7 @@ def keyframe_profile(points_base: FloatArray, fit: LocalPipeFit | None, est: Est
     points the fainter the features that stand out: a joint gap's hole and
     pile need the keyframe's points before voxelisation (measured on a short
     sewer mission: 1 cm voxel centroids gave no joint link, the raw points
-    55 links with 0.9 mm rms error); voxel centroids still carry the far end
+    110 links with 0.76 mm rms error); voxel centroids still carry the far end
     of the wall band (a pipe end, a deflected joint).  The front end's scan
     thinning (``frontend.lidar.scan_max_points``, 2500 of a MID-70 frame's
     8-9k points) takes the joints away again: the same stretch with 30 % of

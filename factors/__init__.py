@@ -10,6 +10,7 @@ frames, ``R(j)`` radii (size-1 vectors); see :mod:`pipeslam.factors.keys`.
 """
 
 from ._common import FREE_SIGMA, Kernel
+from .axial import make_axial_shift_factor
 from .continuity import (
     BendGeometry,
     bend_geometry,
@@ -48,6 +49,7 @@ __all__ = [
     "bend_geometry",
     "joint_measurement",
     "make_attitude_factor",
+    "make_axial_shift_factor",
     "make_axis_fit_factors",
     "make_axis_gauge_factor",
     "make_bend_factor",

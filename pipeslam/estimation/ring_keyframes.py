@@ -63,7 +63,8 @@ class RingKeyframe:
     frame, reflections removed; ``sigma_m`` (M,) wall-normal noise; ``wall`` (M,) wall points
     (not inward stretches); ``fit`` (M,) the subsample of them for the keyframe's cylinder
     fit; ``n_frames`` frames that contributed; ``axis_start`` (point (3,), unit direction (3,),
-    radius) of the middle frame's own wall fit in the keyframe's base frame."""
+    radius) of the middle frame's own wall fit in the keyframe's base frame; ``frame`` (M,) the
+    index (0 … n_frames − 1) of the frame each point came from."""
 
     t_ns: int
     points_base: FloatArray
@@ -72,6 +73,7 @@ class RingKeyframe:
     fit: NDArray[np.bool_]
     n_frames: int
     axis_start: tuple[FloatArray, FloatArray, float]
+    frame: NDArray[np.int64]
 
 
 def build_ring_keyframe(
@@ -130,6 +132,7 @@ def build_ring_keyframe(
         fit,
         len(batch),
         _axis_start(batch, mid, T_base_ring),
+        np.nonzero(keep)[0],
     )
 
 

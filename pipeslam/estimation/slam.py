@@ -67,6 +67,7 @@ from pipeslam.factors.wheel_calibration import (
 from pipeslam.frontend.axial_profile import AxialProfile
 from pipeslam.frontend.icp_information import Registration
 from pipeslam.frontend.lidar_preprocess import voxel_downsample
+from pipeslam.frontend.ring_frame_offsets import refit_radius_per_frame
 from pipeslam.geometry import invert
 from pipeslam.memory import release_free_memory
 from pipeslam.products import RunProducts
@@ -268,6 +269,7 @@ class PipeSlam:
         use = kf.fit if last is not None else kf.wall
         self._add_keyframe(
             kf.t_ns, kf.points_base[use], kf.sigma_m[use], None, kf.points_base, kf.sigma_m, n_frames=kf.n_frames,
+            point_frame=kf.frame[use],
         )
 
     # --- the graph -----------------------------------------------------------
@@ -283,6 +285,7 @@ class PipeSlam:
         registration: Registration | None = None,
         rim: RimMeasurement | None = None,
         axial: AxialProfile | None = None,
+        point_frame: NDArray[np.int64] | None = None,
     ) -> None:
         est = self._est
         k = len(self._keyframes)
@@ -335,7 +338,8 @@ class PipeSlam:
         stamps[C(0)] = distance  # the wheel calibration lives as long as the mission
         fit_points = wall_base if fit_window is None else wall_base[fit_window]
         fit_sigma = wall_sigma if fit_window is None else wall_sigma[fit_window]
-        self._add_axis(factors, values, stamps, current, k, T_init, fit_points, fit_sigma, distance, n_frames)
+        self._add_axis(factors, values, stamps, current, k, T_init, fit_points, fit_sigma, distance, n_frames,
+                       point_frame)
         if rim is not None:
             self._add_end(factors, values, stamps, current, k, T_init, rim, distance)
         self._smoother.add(factors, values, stamps)
@@ -408,7 +412,8 @@ class PipeSlam:
                                          est.pipe_end_sigma_cross_m))
         stamps[E(end[0])] = distance
 
-    def _add_axis(self, factors, values, stamps, current, k, T_init, points, sigma, distance, n_frames) -> None:
+    def _add_axis(self, factors, values, stamps, current, k, T_init, points, sigma, distance, n_frames,
+                  point_frame=None) -> None:
         est_cfg = self._est
         cfg = self.config.frontend.lidar if self.sensor == "lidar" else None
         min_points = cfg.fit_min_points if cfg is not None else 30
@@ -435,6 +440,8 @@ class PipeSlam:
             return
         self._last_fit = fit
         d_base = fit.direction if fit.direction[0] >= 0 else -fit.direction
+        if point_frame is not None and len(np.unique(point_frame)) > 1:  # rings: each frame's centre free
+            fit = refit_radius_per_frame(fit, points, sigma, point_frame, self._ring.T_base_ring[:3, 0])
         sig_r = radius_measurement_sigma(fit, points, (cfg or est_cfg).keyframe_distance_m,
                                          est_cfg.radius_sigma_scale, est_cfg.radius_sigma_correlated_m)
         line = _LineFit(k, d_base, fit.point, basis, cov, fit.radius_m, sig_r, T_init[:3, :3] @ d_base, sig_dir, distance)

@@ -21,7 +21,11 @@ and for each keyframe that closes:
    outliers that cost NEES on lab),
 5. fit the local pipe (on at most ``fit_max_points``) and label the points
    (wall, off-axis surface, debris, beyond the end); predict each point's
-   radial noise from its range and incidence on the fitted wall,
+   radial noise from its range and incidence on the fitted wall, over
+   ``√count`` for a centroid (so fits weight voxels by their returns), and
+   move each wall centroid radially to its returns' mean radius
+   (:mod:`pipeslam.frontend.voxel_wall`: one unweighted centroid per voxel
+   read a 300 mm wall +15-18 µm long),
 6. register the non-debris, non-beyond-end points (the wall thinned to one
    random point per ``source_voxel_m``) against the local map of the previous
    keyframes, seeded by the predicted relative pose
@@ -92,6 +96,7 @@ from pipeslam.frontend.local_fit import (
 )
 from pipeslam.frontend.local_map import LocalMap, estimate_normals, first_per_voxel
 from pipeslam.frontend.registration import Registration, register
+from pipeslam.frontend.voxel_wall import centroid_sigma, centroids_at_mean_radius
 from pipeslam.geometry import invert
 from pipeslam.types import LidarScan
 
@@ -199,6 +204,7 @@ class LidarFrontend:
         grid = voxel_reduce(points_base, cfg.voxel_m, agg.t_ns)
         points, picked = grid.centroids, points_base[grid.pick]
         range_m, ray = agg.range_m[grid.pick], agg.rays_base(grid.pick)
+        rows = np.arange(len(points))  # each kept point's voxel
         if cfg.sor_enabled:  # outlier removal on the voxelised keyframe (lidar_preprocess, step 3)
             if cfg.sor_voxel_m > 0.0:
                 coarse, parent = voxel_downsample_indexed(points, cfg.sor_voxel_m)
@@ -215,13 +221,16 @@ class LidarFrontend:
                     seed=agg.t_ns,
                 )
             points, picked, range_m, ray = points[keep], picked[keep], range_m[keep], ray[keep]
+            rows = rows[keep]
         divergence = np.radians(cfg.beam_divergence_deg)
+        counts = grid.counts[rows]
 
         def sigma_for(fit: LocalPipeFit | None) -> FloatArray | None:
             if fit is None:
                 return None
             normals = radial_normals(points, fit.point_base, fit.direction_base)
-            return predicted_radial_sigma(range_m, ray, normals, cfg.range_sigma_m, divergence)
+            one = predicted_radial_sigma(range_m, ray, normals, cfg.range_sigma_m, divergence)
+            return centroid_sigma(one, counts)  # weights each centroid by its count (voxel_wall)
 
         prior = None
         if self._last is not None and self._last.fit is not None:  # moved by the prediction
@@ -236,12 +245,22 @@ class LidarFrontend:
             max_range_m=self.config.lidar.max_range_m,
         )
         sigma = sigma_for(fit)
+        wall = labels == PointLabel.WALL
+        if fit is not None:  # wall centroids moved to their points' mean radius (voxel_wall)
+            lookup = np.full(len(grid.counts), -1, dtype=np.int64)
+            lookup[rows[wall]] = np.arange(int(wall.sum()))
+            points = points.copy()
+            points[wall] = centroids_at_mean_radius(
+                points[wall], lookup[grid.inverse], points_base, fit.point_base, fit.direction_base
+            )
         keyframe = LidarKeyframe(
             t_ns=agg.t_ns,
             points_base=points,
             labels=labels,
-            wall_mask=labels == PointLabel.WALL,
-            point_sigma_m=np.full(len(points), cfg.range_sigma_m) if sigma is None else sigma,
+            wall_mask=wall,
+            point_sigma_m=centroid_sigma(np.full(len(points), cfg.range_sigma_m), counts)
+            if sigma is None
+            else sigma,
             n_frames=agg.n_frames,
             fit=fit,
             T_odom_base=agg.T_odom_base,

@@ -62,6 +62,7 @@ estimator:
   axis_sigma_floor_deg: 0.05
   radius_sigma_scale: 1.0
   radius_sigma_correlated_m: 2.0e-06
+  radius_sigma_systematic_m: 5.0e-06
   keyframe_jitter_m: 0.0003
   axis_max_sigma_deg: 3.0
   axis_max_misfit: 2.5

@@ -259,6 +259,10 @@ class EstimatorConfig(_Section):
     radius_sigma_correlated_m: float = Field(
         2e-6, ge=0.0, description="radius error all fits of one stretch of wall share (its shape, the viewing geometry)"
     )
+    radius_sigma_systematic_m: float = Field(
+        5e-6, ge=0.0, description="radius error a whole mission shares (front-end biases left after their "
+        "corrections, docs/consistency.md): added to every piece's sigma and never averaged across pieces"
+    )
     keyframe_jitter_m: float = Field(
         3e-4, ge=0.0, description="ring: lateral misregistration of the frames inside one keyframe (vibration)"
     )

@@ -219,7 +219,7 @@ def analyze(products: RunProducts, config: PipeslamConfig) -> PipeAnalysis:
     segments, rmse, segment_notes = build_segments(
         products.pieces, anomalies, profile, cl, pts, wc.chainage_m, mask, cfg.segment_max_length_m
     )
-    diameter, diameter_sigma = mission_diameter(segments)
+    diameter, diameter_sigma = mission_diameter(segments, 2.0 * config.estimator.radius_sigma_systematic_m)
     return PipeAnalysis(
         centerline=cl,
         coords=wc,

@@ -220,13 +220,19 @@ def residual_sums(
     return e2, n, m
 
 
-def mission_diameter(segments: list[Segment]) -> tuple[float, float]:
-    """Length-weighted diameter of the straight segments and its 1σ (m); NaN if there is none."""
+def mission_diameter(segments: list[Segment], shared_sigma_m: float = 0.0) -> tuple[float, float]:
+    """Length-weighted diameter ``Σ w_i d_i`` of the straight segments and its 1σ (m); NaN if there is none.
+
+    Each segment's σ_i holds an independent part and ``shared_sigma_m`` (σ_s,
+    a diameter error common to the whole mission, e.g. twice
+    ``estimator.radius_sigma_systematic_m``), so
+    ``σ² = Σ w_i² (σ_i² − σ_s²) + σ_s²``: the shared part is not averaged away.
+    """
     straight = [s for s in segments if s.kind == "straight" and np.isfinite(s.diameter_m)]
     if not straight:
         return float("nan"), float("nan")
     length = np.array([s.end_m - s.start_m for s in straight])
     w = length / length.sum()
     d = np.array([s.diameter_m for s in straight])
-    sig = np.array([s.sigma_m for s in straight])
-    return float(w @ d), float(np.sqrt(np.sum((w * sig) ** 2)))
+    independent = np.clip(np.array([s.sigma_m for s in straight]) ** 2 - shared_sigma_m**2, 0.0, None)
+    return float(w @ d), float(np.sqrt(np.sum(w**2 * independent) + shared_sigma_m**2))

@@ -134,7 +134,8 @@ class _Stitch:
     window's analysis, so what is kept grows with the cores, not the windows.
     """
 
-    def __init__(self, n_points: int, n_windows: int):
+    def __init__(self, n_points: int, n_windows: int, shared_sigma_m: float = 0.0):
+        self.shared_sigma_m = shared_sigma_m  # mission-wide diameter sigma (segments.mission_diameter)
         self.chainage = np.full(n_points, np.nan, dtype=np.float32)
         self.clock = np.full(n_points, np.nan, dtype=np.float32)
         self.rho = np.full(n_points, np.nan, dtype=np.float32)
@@ -262,7 +263,7 @@ class _Stitch:
             },
         )
         e2, n, m = self.residuals
-        diameter, diameter_sigma = mission_diameter(self.segments)
+        diameter, diameter_sigma = mission_diameter(self.segments, self.shared_sigma_m)
         return PipeAnalysis(
             centerline=centerline,
             coords=WallCoordinates(self.chainage, self.clock, self.rho, self.station),
@@ -381,7 +382,7 @@ def analyze_mission(
     n_windows = int(np.ceil(travel[-1] / window_m))
     bounds = np.searchsorted(travel, np.arange(n_windows) * window_m)
     bounds = np.unique(np.append(bounds, n_kf))
-    stitch = _Stitch(len(products.points_map), len(bounds) - 1)
+    stitch = _Stitch(len(products.points_map), len(bounds) - 1, 2.0 * config.estimator.radius_sigma_systematic_m)
     offset, s_lo = 0.0, -np.inf
     for w in range(len(bounds) - 1):
         k_lo, k_hi = int(bounds[w]), int(bounds[w + 1])

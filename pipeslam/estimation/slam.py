@@ -234,7 +234,8 @@ class PipeSlam:
                 n_sectors=est.pipe_end_sectors, min_sectors=est.pipe_end_min_sectors,
                 min_points=est.pipe_end_min_points, sigma_floor_m=est.pipe_end_sigma_floor_m,
             )
-        axial = keyframe_profile(kf.points_base, kf.fit, self._est) if self._axial is not None else None
+        raw = kf.points_raw_base if kf.points_raw_base is not None else kf.points_base
+        axial = keyframe_profile(raw, kf.fit, self._est) if self._axial is not None else None
         self._add_keyframe(kf.t_ns, wall, sigma, window, map_points, None, registration=kf.registration, rim=rim,
                            axial=axial)
 
@@ -519,8 +520,9 @@ class PipeSlam:
         points_map, point_sigma, pose_index = self._place_map(T)
         release_free_memory()  # the last keyframes' small arrays, freed, would stay resident
         self._pieces.remember(result.values)
+        shared = self._est.radius_sigma_systematic_m ** 2  # a mission-wide bias no keyframe count averages away
         sigmas_r = {
-            j: float(np.sqrt(result.covariances[R(j)][0, 0]))
+            j: float(np.sqrt(result.covariances[R(j)][0, 0] + shared))
             for j in range(len(self._pieces.pieces))
             if R(j) in result.covariances
         }

@@ -119,7 +119,10 @@ class LidarKeyframe:
     ``t_ns``; ``registration`` the ICP of this keyframe against the local map
     held in the previous keyframe's base frame (``T_target_source`` =
     ``T_prev_curr``, information in ``[rx ry rz tx ty tz]`` for a right
-    perturbation), None for the first keyframe or when ICP failed.
+    perturbation), None for the first keyframe or when ICP failed;
+    ``points_raw_base`` (M, 3) the deskewed points before voxelising, in the
+    same frame (the axial wall signature needs their density: voxel centroids
+    erase the few-mm gaps of pipe joints).
     """
 
     t_ns: int
@@ -131,6 +134,7 @@ class LidarKeyframe:
     fit: LocalPipeFit | None
     T_odom_base: FloatArray
     registration: Registration | None = None
+    points_raw_base: FloatArray | None = None
 
     @property
     def registration_mask(self) -> NDArray[np.bool_]:
@@ -264,6 +268,7 @@ class LidarFrontend:
             n_frames=agg.n_frames,
             fit=fit,
             T_odom_base=agg.T_odom_base,
+            points_raw_base=points_base,
         )
         self._register(keyframe, picked)
         self._last = keyframe

@@ -28,7 +28,7 @@ camera: {topic: null}
 pipe: {nominal_diameter_m: null}
 frontend:
   lidar: {sor_enabled: true, sor_neighbors: 16, sor_std_ratio: 3.0, sor_voxel_m: 0.0,
-    sor_cell_m: 0.02, voxel_m: 0.01, scan_max_points: 2500, deskew: true, deskew_knots: 16,
+    sor_cell_m: 0.02, voxel_m: 0.01, scan_max_points: 0, deskew: true, deskew_knots: 16,
     keyframe_distance_m: 0.1, keyframe_rotation_deg: 5.0, keyframe_time_s: 1.0, range_sigma_m: 0.02,
     beam_divergence_deg: 0.28, wall_band_sigma: 3.0, wall_band_min_m: 0.01, fit_min_points: 200,
     fit_max_points: 5000, bend_angle_deg: 2.0, sector_outside_deg: 45.0, end_fraction: 0.05,
@@ -80,12 +80,12 @@ estimator:
   pipe_end_sigma_floor_m: 0.0015
   pipe_end_sigma_cross_m: 0.05
   pipe_end_gate_m: 0.1
-  axial_links: false
+  axial_links: true
   axial_bin_m: 0.0025
   axial_threshold: 1.5
   axial_search_m: 0.25
-  axial_min_score: 40.0
-  axial_max_ratio: 0.5
+  axial_min_score: 10.0
+  axial_max_ratio: 0.45
   axial_sigma_scale: 4.0
   axial_sigma_floor_m: 0.0003
   axial_min_baseline_m: 0.5

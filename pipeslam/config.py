@@ -135,7 +135,7 @@ class LidarFrontendConfig(_Section):
     )
     voxel_m: float = Field(0.01, ge=0.0, description="keyframe voxel size (0 = no downsampling)")
     scan_max_points: int = Field(
-        2500, ge=0, description="LiDAR front end: a scan's points beyond tags and range gate thinned at random to about this many before deskew (0 = all)"
+        0, ge=0, description="LiDAR front end: a scan's points beyond tags and range gate thinned at random to about this many before deskew (0 = all)"
     )
     deskew: bool = Field(True, description="motion-compensate points with per-point times")
     deskew_knots: int = Field(16, ge=2, description="predicted poses sampled across a frame")
@@ -291,14 +291,14 @@ class EstimatorConfig(_Section):
     pipe_end_sigma_cross_m: float = Field(0.05, gt=0.0, description="loose sigma of the rim point across the axis")
     pipe_end_gate_m: float = Field(0.1, gt=0.0, description="a rim this far from the last one's landmark is a new end")
     axial_links: bool = Field(
-        False, description="LiDAR: link keyframes whose wall signatures (joints, edges) match along the axis, 0.5-1.35 m apart"
+        True, description="LiDAR: link keyframes whose wall signatures (joints, edges) match along the axis, 0.5-1.35 m apart"
     )
     axial_bin_m: float = Field(0.0025, gt=0.0, description="bin of the axial wall signature")
     axial_threshold: float = Field(1.5, ge=0.0, description="soft threshold of a bin's density contrast, sigma")
     axial_search_m: float = Field(0.25, gt=0.0, description="shifts searched either side of the predicted one")
-    axial_min_score: float = Field(40.0, gt=0.0, description="smallest signature correlation that makes a link")
+    axial_min_score: float = Field(10.0, gt=0.0, description="smallest signature correlation that makes a link")
     axial_max_ratio: float = Field(
-        0.5, gt=0.0, lt=1.0, description="a link needs every shift 4 bins away to score below this share of the peak"
+        0.45, gt=0.0, lt=1.0, description="a link needs every shift 4 bins away to score below this share of the peak"
     )
     axial_sigma_scale: float = Field(
         4.0, gt=0.0, description="link sigma per sigma from the peak's curvature (calibrated on sewer-32 truth)"

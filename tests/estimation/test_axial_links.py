@@ -94,7 +94,8 @@ def test_the_linker_makes_factors_only_past_the_shortest_baseline() -> None:
 
 
 def test_config_keeps_sensor_fixed_features_out_of_the_search() -> None:
-    assert make_axial_linker(EstimatorConfig()) is None
+    assert make_axial_linker(EstimatorConfig(axial_links=False)) is None
+    assert make_axial_linker(EstimatorConfig()) is not None  # on by default
     with pytest.raises(ConfigError, match=r"axial_min_baseline_m .* must exceed axial_search_m"):
         make_axial_linker(EstimatorConfig(axial_links=True, axial_min_baseline_m=0.2, axial_search_m=0.25))
 

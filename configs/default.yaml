@@ -84,7 +84,7 @@ estimator:
   axial_bin_m: 0.0025
   axial_threshold: 1.5
   axial_search_m: 0.25
-  axial_min_score: 10.0
+  axial_min_score: 25.0
   axial_max_ratio: 0.45
   axial_sigma_scale: 4.0
   axial_sigma_floor_m: 0.0003

@@ -296,7 +296,7 @@ class EstimatorConfig(_Section):
     axial_bin_m: float = Field(0.0025, gt=0.0, description="bin of the axial wall signature")
     axial_threshold: float = Field(1.5, ge=0.0, description="soft threshold of a bin's density contrast, sigma")
     axial_search_m: float = Field(0.25, gt=0.0, description="shifts searched either side of the predicted one")
-    axial_min_score: float = Field(10.0, gt=0.0, description="smallest signature correlation that makes a link")
+    axial_min_score: float = Field(25.0, gt=0.0, description="smallest signature correlation that makes a link")
     axial_max_ratio: float = Field(
         0.45, gt=0.0, lt=1.0, description="a link needs every shift 4 bins away to score below this share of the peak"
     )

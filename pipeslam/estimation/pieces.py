@@ -108,6 +108,7 @@ class PieceTracker:
         for piece in self.pieces:
             if values.exists(A(piece.index)):
                 piece.T_map_axis = values.atPose3(A(piece.index)).matrix()
+            if values.exists(R(piece.index)):
                 piece.radius_m = float(values.atVector(R(piece.index))[0])
 
     def estimates(self, radius_sigmas: dict[int, float], bend_min_deg: float) -> list[PieceEstimate]:

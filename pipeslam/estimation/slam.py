@@ -348,14 +348,16 @@ class PipeSlam:
         sigma = map_sigma if map_sigma is not None else None
         eigenvalues = None if registration is None else registration.eigenvalues
         self._keyframes.append(_Keyframe(k, t_ns, distance, map_points_base, sigma, eigenvalues))
-        T_now = self._smoother.current().atPose3(X(k)).matrix()
+        estimate = self._smoother.current()
+        T_now = estimate.atPose3(X(k)).matrix()
+        self._pieces.remember(estimate)
         piece = self._pieces.current
-        diameter = 2.0 * float(self._smoother.current().atVector(R(piece.index))[0]) if piece else None
+        # a piece no fit has touched for a window's travel has left it: its last estimate stands
+        diameter = 2.0 * piece.radius_m if piece is not None else None
         self._updates.append(PoseUpdate(t_ns, T_now, diameter, k))
         if self._work_start is not None:
             self._update_seconds.append(time.perf_counter() - self._work_start)
             self._work_start = None
-        self._pieces.remember(self._smoother.current())
 
     def _first_pose_prior(self, T_pred: NDArray[np.float64], distance_m: float) -> gtsam.PriorFactorPose3:
         """Prior on X(0) at the dead reckoning's pose; the map frame is fixed at the first encoder sample.

@@ -95,3 +95,14 @@ def test_base_off_the_axis_keeps_diameter_and_cross_track(ring_off_axis: Path) -
     assert abs(2.0 * longest.radius_m - true_d) < 0.5e-3
     _, cross = _errors(products.trajectory, ring_off_axis)
     assert _rms(cross) < 2e-3
+
+
+def test_online_window_shorter_than_a_bend_keeps_the_last_radius(ring_elbow: Path) -> None:
+    # through the elbow no fit touches the piece for longer than a 0.3 m window, so its
+    # radius leaves the window while it is still the current piece; asking the smoother
+    # for it raised "r0 does not exist"
+    batch = _run(ring_elbow)
+    online = _run(ring_elbow, mode="online", overrides=("estimator.online_lag_m=0.3",))
+    assert len(online.trajectory) == len(batch.trajectory)
+    true_radius = json.loads((ring_elbow / "truth.json").read_text())["diameter_m"] / 2.0
+    assert online.pieces and all(abs(p.radius_m - true_radius) < 0.5e-3 for p in online.pieces)

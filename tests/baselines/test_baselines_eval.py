@@ -20,13 +20,11 @@ from pipeslam.analysis import analyze
 from pipeslam.baselines import level_first_pose, ring_scans, run_kiss_icp, run_two_step, scan_source
 from pipeslam.config import load_config
 from pipeslam.errors import ConfigError, InputError
-from pipeslam.estimation.deadreckoning import DeadReckoning
 from pipeslam.evaluation import evaluate_run
 from pipeslam.frontend.ring import RingFrontend
 from pipeslam.io.atomic import write_json
 from pipeslam.io.tum import write_tum
 from pipeslam.report import write_run_outputs
-from pipeslam.types import EncoderSample, ImuSample, Role
 
 sim_module = pytest.importorskip("pipeslam.sim")
 SHORT = ["robot.stops=[]", "robot.standstill_s=0.3", "robot.speed_mps=0.1", "robot.ramp_s=0.5"]
@@ -37,20 +35,12 @@ OVERRIDES = {
 }
 
 
-def _simulate(name, tmp_path_factory):
+def _simulate(name, tmp_path_factory, replay):
     """A short straight mission: the simulation, its sensor records, dead reckoning, truth folder."""
     scenario = sim_module.load_scenario(name, [*SHORT, *OVERRIDES[name]])
     sim = sim_module.simulate_mission(scenario, seed=7)
     config = load_config(base=sim.mission_config)
-    records, dead_reckoning = [], DeadReckoning(config.imu.extrinsic.T_base_sensor)
-    for msg in sim.messages():
-        if msg.role in (Role.LIDAR, Role.RING):
-            records.append(msg.record)
-        elif isinstance(msg.record, ImuSample):
-            dead_reckoning.add_imu(msg.record)
-        elif isinstance(msg.record, EncoderSample):
-            dead_reckoning.add_encoder(msg.record)
-    dead_reckoning.finish_imu()
+    records, dead_reckoning = replay(sim, config)
     truth_dir = tmp_path_factory.mktemp(f"{name}-truth")
     write_tum(truth_dir / "truth.tum", sim.truth_trajectory)
     write_json(truth_dir / "truth.json", sim.truth)
@@ -58,13 +48,13 @@ def _simulate(name, tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def ring_mission(tmp_path_factory):
-    return _simulate("pirate", tmp_path_factory)
+def ring_mission(tmp_path_factory, replay_sensors):
+    return _simulate("pirate", tmp_path_factory, replay_sensors)
 
 
 @pytest.fixture(scope="module")
-def lidar_mission(tmp_path_factory):
-    return _simulate("clean", tmp_path_factory)
+def lidar_mission(tmp_path_factory, replay_sensors):
+    return _simulate("clean", tmp_path_factory, replay_sensors)
 
 
 @pytest.fixture(params=["ring_mission", "lidar_mission"])

@@ -9,9 +9,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from pipeslam.config import load_config
-from pipeslam.estimation.deadreckoning import DeadReckoning
 from pipeslam.estimation.odometry_map import dead_reckoned_map
-from pipeslam.types import EncoderSample, ImuSample, Role
 
 sim_module = pytest.importorskip("pipeslam.sim")
 
@@ -25,21 +23,13 @@ OVERRIDES = {
 
 
 @pytest.fixture(scope="module", params=sorted(OVERRIDES))
-def mission(request):
+def mission(request, replay_sensors):
     name = request.param
     sim = sim_module.simulate_mission(
         sim_module.load_scenario(name, [*SHORT, *OVERRIDES[name]]), seed=3
     )
     config = load_config(base=sim.mission_config)
-    records, dead_reckoning = [], DeadReckoning(config.imu.extrinsic.T_base_sensor)
-    for msg in sim.messages():
-        if msg.role in (Role.RING, Role.LIDAR):
-            records.append(msg.record)
-        elif isinstance(msg.record, ImuSample):
-            dead_reckoning.add_imu(msg.record)
-        elif isinstance(msg.record, EncoderSample):
-            dead_reckoning.add_encoder(msg.record)
-    dead_reckoning.finish_imu()
+    records, dead_reckoning = replay_sensors(sim, config)
     return sim, config, records, dead_reckoning
 
 

@@ -24,6 +24,7 @@ from .cylinder import (
     axis_measurement,
     make_axis_fit_factors,
     make_axis_gauge_factor,
+    make_axis_pose_gauge_factor,
     make_cylinder_factor,
 )
 from .encoder import make_encoder_between_factor, make_encoder_factor
@@ -52,6 +53,7 @@ __all__ = [
     "make_axial_shift_factor",
     "make_axis_fit_factors",
     "make_axis_gauge_factor",
+    "make_axis_pose_gauge_factor",
     "make_bend_factor",
     "make_cylinder_factor",
     "make_encoder_between_factor",

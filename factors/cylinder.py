@@ -237,6 +237,32 @@ def make_axis_fit_factors(
     return [between, prior]
 
 
+def make_axis_pose_gauge_factor(
+    key_x: int,
+    key_a: int,
+    T_base_axis: gtsam.Pose3,
+    sigma_roll_rad: float = 1.0,
+    sigma_axial_m: float = 1.0,
+) -> gtsam.BetweenFactorPose3:
+    """Gauge of an axis frame ``A(j)`` relative to a pose ``X(k)``: its roll (rx) and axial origin (tx).
+
+    ``BetweenFactorPose3(X(k), A(j), T_base_axis)`` with sigmas
+    ``[σ_roll, FREE, FREE, σ_axial, FREE, FREE]`` in the axis frame (the
+    error is ``Log(T_base_axis⁻¹ · T_map_base⁻¹ · T_map_axis)``, right
+    perturbation of ``A(j)``).  Unlike a prior in the map frame
+    (:func:`make_axis_gauge_factor`) it moves with the pose: the encoder's
+    scale moves every pose by ``δs · d`` along the pipe (``d`` the distance
+    travelled), and a map-frame prior on the axial origin resists that with a
+    lever arm ``d``, so each new piece anchored the scale where the running
+    estimate had it when the piece began.  On the 100 m ``long`` mission that
+    made the online scale jump by up to 0.2 % at piece starts and the reported
+    poses by up to 80 mm along the pipe.
+    """
+    s = check_sigmas([sigma_roll_rad, sigma_axial_m], "axis gauge sigmas", 2)
+    sigmas = np.array([s[0], FREE_SIGMA, FREE_SIGMA, s[1], FREE_SIGMA, FREE_SIGMA])
+    return gtsam.BetweenFactorPose3(key_x, key_a, T_base_axis, gtsam.noiseModel.Diagonal.Sigmas(sigmas))
+
+
 def make_axis_gauge_factor(
     key_a: int,
     T_map_axis: gtsam.Pose3,

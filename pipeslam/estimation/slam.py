@@ -56,7 +56,7 @@ from pipeslam.factors.axis_line import (
     radius_measurement_sigma,
 )
 from pipeslam.factors.continuity import make_bend_factor, make_joint_factor
-from pipeslam.factors.cylinder import make_axis_gauge_factor
+from pipeslam.factors.cylinder import make_axis_pose_gauge_factor
 from pipeslam.factors.imu import make_attitude_factor, make_gyro_factor
 from pipeslam.factors.keys import A, C, E, R, X
 from pipeslam.factors.pipe_end import make_pipe_end_factor
@@ -471,9 +471,11 @@ class PipeSlam:
         T_map_axis = self._pieces.initial_axis_frame(T_cand, cand.point_base, cand.direction_base)
         values.insert(A(piece.index), gtsam.Pose3(T_map_axis))
         values.insert(R(piece.index), np.array([cand.radius_m]))
-        # the axis frame's roll and axial origin are pure gauge; a firm prior keeps the
-        # fixed-lag system well conditioned (σ = 1 made iSAM2 call it indeterminate)
-        factors.add(make_axis_gauge_factor(A(piece.index), gtsam.Pose3(T_map_axis), 0.01, 0.01))
+        # the axis frame's roll and axial origin are pure gauge; a firm tie to the first fit's
+        # pose keeps the fixed-lag system well conditioned (σ = 1 made iSAM2 call it
+        # indeterminate) without anchoring the encoder scale in the map (factors.cylinder)
+        T_base_axis = gtsam.Pose3(invert(T_cand) @ T_map_axis)
+        factors.add(make_axis_pose_gauge_factor(X(cand.keyframe), A(piece.index), T_base_axis, 0.01, 0.01))
         if piece.index > 0:
             estimate = gtsam.Values(current)
             estimate.insert(A(piece.index), gtsam.Pose3(T_map_axis))

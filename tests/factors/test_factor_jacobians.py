@@ -14,6 +14,7 @@ from pipeslam.factors import (
     make_attitude_factor,
     make_axis_fit_factors,
     make_axis_gauge_factor,
+    make_axis_pose_gauge_factor,
     make_bend_factor,
     make_cylinder_factor,
     make_encoder_between_factor,
@@ -88,6 +89,7 @@ BUILDERS = {
         v,
     )[1],
     "axis_gauge": lambda v: make_axis_gauge_factor(A(0), random_pose(np.random.default_rng(3))),
+    "axis_pose_gauge": lambda v: make_axis_pose_gauge_factor(X(0), A(0), random_pose(np.random.default_rng(4))),
 }
 
 

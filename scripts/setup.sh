@@ -22,6 +22,10 @@ for pkg in libusb-1.0-0 libgl1 libegl1 libx11-6 libudev1; do
   dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || need+=("$pkg")
 done
 python3 -c "import ensurepip, venv" 2>/dev/null || need+=("python3-venv")
+# the test suite renders report.html in a real headless browser (Debian's Chromium)
+if [ "$job" = "test" ]; then
+  dpkg-query -W -f='${Status}' chromium 2>/dev/null | grep -q "install ok installed" || need+=("chromium")
+fi
 if [ "${#need[@]}" -gt 0 ]; then
   echo "setup: installing system packages: ${need[*]}" >&2
   sudo_cmd=""
@@ -52,7 +56,7 @@ fi
 cd "$repo"
 case "$job" in
   demo)    exec "$venv/bin/pipeslam" demo "$@" ;;
-  test)    exec "$venv/bin/python" -m pytest -n 2 "$@" ;;
+  test)    PIPESLAM_REQUIRE_BROWSER=1 exec "$venv/bin/python" -m pytest -n 2 "$@" ;;
   install) echo "setup: done; activate with: source $venv/bin/activate" >&2 ;;
   *)       exec "$venv/bin/pipeslam" "$job" "$@" ;;
 esac

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
@@ -33,7 +34,10 @@ def _chromium() -> str:
         )
         if found:
             return found
-    pytest.skip("no chromium found (apt-get install -y chromium) to render report.html")
+    message = "no chromium found (apt-get install -y chromium) to render report.html"
+    if os.environ.get("PIPESLAM_REQUIRE_BROWSER") == "1":  # set by `scripts/setup.sh test`
+        pytest.fail(message)
+    pytest.skip(message)
 
 
 @pytest.fixture(scope="module")

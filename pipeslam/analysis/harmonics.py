@@ -30,6 +30,8 @@ BoolArray = NDArray[np.bool_]
 
 _TUKEY_C = 4.685
 _MAD = 1.4826
+#: groups of at least this many values on average are medianed by selection, not one sort
+_SELECT_MIN_MEAN = 64
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,21 +65,42 @@ def evaluate(coeffs: FloatArray, theta_rad: FloatArray) -> FloatArray:
     return np.einsum("ij,ij->i", design_matrix(theta_rad, order), coeffs)
 
 
+def _group_order(groups: IntArray, n_groups: int) -> IntArray:
+    """Indices that sort ``groups`` (N,) by group id, each group's points in their original order."""
+    small = groups.astype(np.int16) if n_groups <= np.iinfo(np.int16).max else groups
+    return np.argsort(small, kind="stable")  # a radix sort for 16-bit ids
+
+
 def group_median(values: FloatArray, groups: IntArray, n_groups: int) -> FloatArray:
-    """Median of ``values`` (N,) within each group id of ``groups`` (N,) in [0, n_groups); NaN if empty."""
+    """Median of ``values`` (N,) within each group id of ``groups`` (N,) in [0, n_groups); NaN if empty.
+
+    Few large groups (a mean of at least ``_SELECT_MIN_MEAN`` values each,
+    e.g. the slices of a wall fit): the values are ordered by group once (a
+    radix sort) and each group's two middle order statistics are selected
+    (``np.partition``, linear time).  Many small groups (grid cells): one sort
+    by (group, value).  Both give the same order statistics, so the same medians.
+    """
     out = np.full(n_groups, np.nan)
     if values.size == 0:
         return out
+    n = values.size
+    counts = np.bincount(groups, minlength=n_groups)
+    starts = np.cumsum(counts) - counts
+    has = counts > 0
+    if np.count_nonzero(has) * _SELECT_MIN_MEAN <= n:
+        v = values[_group_order(groups, n_groups)]
+        for g in np.flatnonzero(has):
+            c, s0 = int(counts[g]), int(starts[g])
+            lo, hi = (c - 1) // 2, c // 2
+            part = np.partition(v[s0 : s0 + c], (lo, hi))
+            out[g] = 0.5 * (part[lo] + part[hi])
+        return out
     # sort by (group, value) as one int64 key: group · N + the value's rank (4x faster than
     # lexsort; equal values may swap ranks, which leaves every median unchanged)
-    n = values.size
     rank = np.empty(n, dtype=np.int64)
     rank[np.argsort(values)] = np.arange(n)
     order = np.argsort(groups.astype(np.int64) * n + rank)
-    v, g = values[order], groups[order]
-    counts = np.bincount(g, minlength=n_groups)
-    starts = np.cumsum(counts) - counts
-    has = counts > 0
+    v = values[order]
     lo = starts[has] + (counts[has] - 1) // 2
     hi = starts[has] + counts[has] // 2
     out[has] = 0.5 * (v[lo] + v[hi])

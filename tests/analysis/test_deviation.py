@@ -13,14 +13,16 @@ from pipeslam.config import PipeslamConfig
 from pipeslam.errors import EstimationError, InputError
 
 
-def test_group_median_matches_numpy():
+@pytest.mark.parametrize("n_used", [7, 300])  # few large groups (selection), many small (one sort)
+def test_group_median_matches_numpy(n_used):
     rng = np.random.default_rng(1)
-    groups = rng.integers(0, 7, 500)
-    values = rng.normal(size=500)
-    med = group_median(values, groups, 9)
-    for g in range(7):
-        assert med[g] == pytest.approx(np.median(values[groups == g]))
-    assert np.isnan(med[7]) and np.isnan(med[8])
+    groups = rng.integers(0, n_used, 500)
+    values = np.round(rng.normal(size=500), 1)  # ties
+    med = group_median(values, groups, n_used + 2)
+    for g in range(n_used):
+        inside = values[groups == g]
+        assert med[g] == np.median(inside) if inside.size else np.isnan(med[g])
+    assert np.isnan(med[n_used]) and np.isnan(med[n_used + 1])
 
 
 def test_harmonics_recover_exact_coefficients_and_reject_outliers():

@@ -8,7 +8,7 @@ axis is modelled as a short Fourier series of the clock angle θ::
 ``a₀`` is the mean radius, ``(a₁, b₁)`` the offset of the true centre from the
 provisional axis along (up, right), and ``(a₂, b₂)`` the ovality.  All slices
 are solved at once from per-slice normal equations accumulated with
-``np.bincount`` (no loop over points), re-weighted with Tukey's biweight
+``np.add.reduceat`` over the points in slice order (no loop over points), re-weighted with Tukey's biweight
 (c = 4.685 × the slice's 1.4826·MAD scale, capped at twice the median scale
 of all slices so that a slice largely covered by a defect cannot widen its
 own acceptance band).
@@ -161,15 +161,20 @@ def fit_harmonics(
     iu, ju = np.triu_indices(n_par)
     # the per-point products of the normal equations, one contiguous row per term:
     # Aᵢ·Aⱼ (upper triangle) then Aᵢ·ρ; each round only reweights them
-    terms = np.concatenate(
-        [A[:, iu] * A[:, ju], A * np.nan_to_num(rho_m)[:, None]], axis=1
-    ).T.copy()
+    # in slice order, so that each slice's sums are one contiguous np.add.reduceat segment
+    order = _group_order(idx, n_slices)
+    per_slice = np.bincount(idx, minlength=n_slices)
+    seen = per_slice > 0
+    starts = (np.cumsum(per_slice) - per_slice)[seen]
+    A_sorted = A[order].T.copy()  # (2K+1, N), one contiguous row per column of A
+    terms = np.concatenate([A_sorted[iu] * A_sorted[ju], A_sorted * np.nan_to_num(rho_m)[order]])
+    weighted = np.empty_like(terms)
     n_tri = len(iu)
     for it in range(iterations + 1):
         N = np.zeros((n_slices, n_par, n_par))
-        sums = np.stack(
-            [np.bincount(idx, weights=w * row, minlength=n_slices) for row in terms], axis=1
-        )
+        sums = np.zeros((n_slices, len(terms)))
+        np.multiply(terms, w[order], out=weighted)
+        sums[seen] = np.add.reduceat(weighted, starts, axis=1).T
         N[:, iu, ju] = sums[:, :n_tri]
         N[:, ju, iu] = sums[:, :n_tri]
         b = sums[:, n_tri:]

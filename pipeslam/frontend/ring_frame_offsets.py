@@ -110,14 +110,15 @@ def radius_with_frame_offsets(
     prior[2 * n_frames : 2 * n_frames + 2] = 1.0 / tilt_sigma_rad**2
     for _ in range(_MAX_ITERATIONS):
         e, J = _residuals_jacobian(x, v, f_idx, n_frames)
-        A = J.T @ (w[:, None] * J) + np.diag(prior)
-        g = J.T @ (w * e) + prior * (x - x0)
+        JtWJ, JtWe = _normal_equations(J, e, w, f_idx, n_frames)
+        A = JtWJ + np.diag(prior)
+        g = JtWe + prior * (x - x0)
         delta = np.linalg.solve(A, -g)
         x = x + delta
         if np.max(np.abs(delta)) < _STEP_TOL_M:
             break
     e, J = _residuals_jacobian(x, v, f_idx, n_frames)
-    A = J.T @ (w[:, None] * J) + np.diag(prior)
+    A = _normal_equations(J, e, w, f_idx, n_frames)[0] + np.diag(prior)
     sigma0_sq = float(np.sum(w * e**2) / (len(p) - n_par))
     cov = sigma0_sq * np.linalg.inv(A)
     tilt_var = float(cov[-3, -3] + cov[-2, -2])
@@ -127,11 +128,14 @@ def radius_with_frame_offsets(
 def _residuals_jacobian(
     x: FloatArray, v: FloatArray, f_idx: NDArray[np.int64], n_frames: int
 ) -> tuple[FloatArray, FloatArray]:
-    """Residuals (N,) and Jacobian (N, 3 + 2F) of the module's model at ``x``, points ``v`` (N, 3).
+    """Residuals (N,) and the Jacobian's non-zero entries (N, 5) of the module's model at ``x``, points ``v`` (N, 3).
 
     The axis of frame f passes through ``(0, o_y,f, o_z,f)`` along ``d ∝ (1, φ, θ)``;
     ``eᵢ = ‖wᵢ‖ − R`` with ``wᵢ = qᵢ − (qᵢ·d̂)d̂`` exactly, ``n = w/‖w‖``, so
     ``∂e/∂o = −(n_y, n_z)`` and ``∂e/∂(φ, θ) = −(q·d̂)(n_y, n_z)/‖(1, φ, θ)‖``.
+    Row i of the returned array is ``[∂e/∂o_y,f, ∂e/∂o_z,f, ∂e/∂φ, ∂e/∂θ, ∂e/∂R]`` with
+    ``f`` = ``f_idx[i]``: the full (N, 3 + 2F) Jacobian holds the first two in columns
+    ``f`` and ``F + f`` and zeros in the other frames' columns.
     """
     norm_d = np.sqrt(1.0 + x[-3] ** 2 + x[-2] ** 2)
     d = np.array([1.0, x[-3], x[-2]]) / norm_d
@@ -140,14 +144,39 @@ def _residuals_jacobian(
     wv = q - np.outer(s, d)
     rho = np.maximum(np.linalg.norm(wv, axis=1), 1e-12)
     ny, nz = wv[:, 1] / rho, wv[:, 2] / rho
-    J = np.zeros((len(v), len(x)))
-    rows = np.arange(len(v))
-    J[rows, f_idx] = -ny
-    J[rows, n_frames + f_idx] = -nz
-    J[:, -3] = -s * ny / norm_d
-    J[:, -2] = -s * nz / norm_d
-    J[:, -1] = -1.0
+    J = np.column_stack([-ny, -nz, -s * ny / norm_d, -s * nz / norm_d, np.full(len(v), -1.0)])
     return rho - x[-1], J
+
+
+def _normal_equations(
+    J: FloatArray, e: FloatArray, w: FloatArray, f_idx: NDArray[np.int64], n_frames: int
+) -> tuple[FloatArray, FloatArray]:
+    """``JᵀWJ`` (P, P) and ``JᵀWe`` (P,), P = 3 + 2F, from the compact Jacobian (N, 5) of
+    :func:`_residuals_jacobian`, residuals ``e`` (N,) and weights ``w`` (N,).
+
+    A point touches only its own frame's two offsets, so the offsets' blocks
+    are sums per frame (``np.bincount``): O(N) work instead of the dense
+    product's O(N P²).
+    """
+    F = n_frames
+    frames = np.arange(F)
+    cols = (frames, F + frames)  # the columns of o_y,f and o_z,f
+    wJ = w[:, None] * J
+    A = np.zeros((3 + 2 * F, 3 + 2 * F))
+    g = np.zeros(3 + 2 * F)
+
+    def per_frame(values: FloatArray) -> FloatArray:
+        return np.bincount(f_idx, weights=values, minlength=F)
+
+    for a in range(2):
+        for b in range(a, 2):
+            A[cols[a], cols[b]] = A[cols[b], cols[a]] = per_frame(wJ[:, a] * J[:, b])
+        for k in range(3):
+            A[cols[a], 2 * F + k] = A[2 * F + k, cols[a]] = per_frame(wJ[:, a] * J[:, 2 + k])
+        g[cols[a]] = per_frame(wJ[:, a] * e)
+    A[2 * F :, 2 * F :] = wJ[:, 2:].T @ J[:, 2:]
+    g[2 * F :] = wJ[:, 2:].T @ e
+    return A, g
 
 
 def refit_radius_per_frame(

@@ -66,3 +66,30 @@ def test_bad_input_is_named():
     with pytest.raises(EstimationError, match="radius_with_frame_offsets: 6 points for 7 parameters"):
         radius_with_frame_offsets(np.ones((6, 3)), np.ones(6), np.array([0, 0, 1, 1, 0, 1]), np.zeros(3),
                                   np.array([1.0, 0, 0]), R)
+
+
+def test_compact_jacobian_and_normal_equations_match_the_dense_numeric_ones():
+    from pipeslam.frontend.ring_frame_offsets import _normal_equations, _residuals_jacobian
+
+    rng = np.random.default_rng(4)
+    n, n_frames = 300, 4
+    f_idx = rng.integers(0, n_frames, n)
+    ang = rng.uniform(0.0, 2.0 * np.pi, n)
+    v = np.column_stack([rng.uniform(-0.05, 0.05, n), R * np.cos(ang), R * np.sin(ang)])
+    x = np.concatenate([rng.normal(0, 1e-3, 2 * n_frames), [0.01, -0.02, R + 1e-3]])
+    e, J = _residuals_jacobian(x, v, f_idx, n_frames)
+    dense = np.zeros((n, len(x)))
+    rows = np.arange(n)
+    dense[rows, f_idx], dense[rows, n_frames + f_idx] = J[:, 0], J[:, 1]
+    dense[:, -3:] = J[:, 2:]
+    numeric = np.zeros_like(dense)
+    for j in range(len(x)):
+        dx = np.zeros(len(x))
+        dx[j] = 1e-7
+        numeric[:, j] = (_residuals_jacobian(x + dx, v, f_idx, n_frames)[0]
+                         - _residuals_jacobian(x - dx, v, f_idx, n_frames)[0]) / 2e-7
+    np.testing.assert_allclose(dense, numeric, atol=1e-6)
+    w = rng.uniform(0.5, 2.0, n)
+    A, g = _normal_equations(J, e, w, f_idx, n_frames)
+    np.testing.assert_allclose(A, dense.T @ (w[:, None] * dense), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(g, dense.T @ (w * e), rtol=1e-12, atol=1e-15)

@@ -30,7 +30,6 @@ import logging
 from dataclasses import dataclass
 
 import numpy as np
-import open3d as o3d
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
@@ -130,6 +129,8 @@ def remove_planes(
     strip = 2.0 * min(r_max, float(np.sqrt(2.0 * r_max * threshold)))
     keep = np.ones(len(points), dtype=bool)
     planes: list[NDArray[np.float64]] = []
+    import open3d as o3d  # not at the top: `pipeslam run` imports this module, never calls it
+
     o3d.utility.random.seed(seed)
     for _ in range(_MAX_PLANES):
         remaining = np.flatnonzero(keep)
@@ -317,6 +318,8 @@ def _largest_cluster(
     members = np.flatnonzero(mask)
     if len(members) < 3:
         return members
+    import open3d as o3d  # see remove_planes
+
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[members]))
     labels = np.asarray(cloud.cluster_dbscan(eps=eps, min_points=3))
     if not np.any(labels >= 0):

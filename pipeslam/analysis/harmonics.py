@@ -184,7 +184,7 @@ def fit_harmonics(
         coeffs[:] = np.nan
         if np.any(ok):
             coeffs[ok] = np.linalg.solve(N[ok], b[ok][..., None])[..., 0]
-        resid = rho_m - np.einsum("ij,ij->i", A, np.nan_to_num(coeffs[idx]))
+        resid = rho_m - np.einsum("ij,ij->i", A, np.nan_to_num(coeffs)[idx])
         resid = np.where(valid & ok[idx], resid, np.nan)
         scale = _MAD * group_median(np.abs(resid[valid]), idx[valid], n_slices)
         if it == iterations:

@@ -7,7 +7,10 @@ time and peak resident memory (``ru_maxrss``) are its own, and is scored with
 :func:`pipeslam.evaluation.evaluate_run`.  "estimate s" is the estimator's
 own time (reading and estimating: what a robot would run), and the
 **real-time factor is mission duration / estimate s**; "run s" adds the
-interpreter start, the analysis, the map files and report.html.
+analysis, the map files and report.html (the whole ``run_mission``, in the
+child after its imports), and the **whole-run real-time factors** are the
+mission duration over that wall time and over its CPU time (``time.process_time``
+of the child: steadier than wall time on a shared machine).
 
 With several seeds per scenario a second table gives each method's mean over
 the seeds (peak memory: the largest).  The ratios compare pipeslam with each
@@ -64,6 +67,9 @@ _MEANS = (
     "wall_s",
     "estimate_s",
     "realtime_factor",
+    "run_cpu_s",
+    "run_realtime_factor",
+    "run_cpu_realtime_factor",
 )
 
 
@@ -83,6 +89,9 @@ class BenchRow:
     wall_s: float = math.nan
     estimate_s: float = math.nan
     realtime_factor: float = math.nan
+    run_cpu_s: float = math.nan
+    run_realtime_factor: float = math.nan
+    run_cpu_realtime_factor: float = math.nan
     peak_rss_mb: float = math.nan
     seeds: int = 1
     note: str = ""
@@ -95,15 +104,17 @@ def _child(mission_dir: str, run_dir: str, method: str, mode: str, conn: Any) ->
         from pipeslam.pipeline import resolve_config, run_mission
 
         config = resolve_config(Path(mission_dir))
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         run_mission(Path(mission_dir), config, Path(run_dir), method=method, mode=mode)  # type: ignore[arg-type]
-        wall = time.perf_counter() - start
+        wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
         scores = evaluate_run(Path(run_dir), Path(mission_dir))
         peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
         estimate_s = json.loads((Path(run_dir) / "report.json").read_text()).get(
             "runtime_s", math.nan
         )
-        conn.send({"scores": scores, "wall_s": wall, "estimate_s": estimate_s, "peak_rss_mb": peak})
+        conn.send(
+            {"scores": scores, "wall_s": wall, "cpu_s": cpu, "estimate_s": estimate_s, "peak_rss_mb": peak}
+        )
     except PipeslamError as err:
         conn.send({"error": str(err)})
     except Exception as err:  # a method's crash is a row's note, not the end of the benchmark
@@ -138,6 +149,9 @@ def _row(
     row.wall_s = result["wall_s"]
     row.estimate_s = float(result["estimate_s"] or math.nan)
     row.realtime_factor = duration_s / row.estimate_s if row.estimate_s > 0 else math.nan
+    row.run_cpu_s = float(result.get("cpu_s", math.nan))
+    row.run_realtime_factor = duration_s / row.wall_s if row.wall_s > 0 else math.nan
+    row.run_cpu_realtime_factor = duration_s / row.run_cpu_s if row.run_cpu_s > 0 else math.nan
     row.peak_rss_mb = result["peak_rss_mb"]
     return row
 
@@ -264,19 +278,21 @@ def _ratio(num: float, den: float) -> str:
 
 _HEADER = (
     "| scenario | {seed} | method | APE aligned mm | APE unaligned mm | cross-track mm | RPE mm/m | "
-    "diameter err mm | anomaly F1 | estimate s | RTF (duration / estimate s) | run s | peak RSS MB | note |"
+    "diameter err mm | anomaly F1 | estimate s | RTF (duration / estimate s) | run s | run CPU s | "
+    "RTF whole run wall / CPU | peak RSS MB | note |"
 )
 
 
 def _table(rows: list[BenchRow], seed_column: str) -> list[str]:
-    lines = [_HEADER.format(seed=seed_column), "|" + "---|" * 14]
+    lines = [_HEADER.format(seed=seed_column), "|" + "---|" * 16]
     for r in rows:
         seed = str(r.seed) if seed_column == "seed" else str(r.seeds)
         lines.append(
             f"| {r.scenario} | {seed} | {r.method} | {_fmt(r.ape_m, 1e3)} | {_fmt(r.ape_unaligned_m, 1e3)} | "
             f"{_fmt(r.ape_cross_m, 1e3)} | {_fmt(r.rpe_per_m, 1e3)} | {_fmt(r.diameter_error_m, 1e3)} | "
             f"{_fmt(r.anomaly_f1)} | {_fmt(r.estimate_s, 1, 1)} | {_fmt(r.realtime_factor, 1, 1)} | "
-            f"{_fmt(r.wall_s, 1, 1)} | {_fmt(r.peak_rss_mb, 1, 0)} | {r.note} |"
+            f"{_fmt(r.wall_s, 1, 1)} | {_fmt(r.run_cpu_s, 1, 1)} | {_fmt(r.run_realtime_factor, 1, 1)} / "
+            f"{_fmt(r.run_cpu_realtime_factor, 1, 1)} | {_fmt(r.peak_rss_mb, 1, 0)} | {r.note} |"
         )
     return lines
 
@@ -290,7 +306,8 @@ def format_markdown(rows: list[BenchRow], command: str) -> str:
         f"{mp.cpu_count()} cores, load average {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} (1 / 5 / 15 min) "
         f"at the end; generated {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.",
         "",
-        "Real-time factor = mission duration / estimate s (the estimator's own time, reading included).",
+        "Real-time factor = mission duration / estimate s (the estimator's own time, reading included); "
+        "whole run = mission duration / run s (estimate, analysis, output files) and / run CPU s.",
         "",
         *_table(rows, "seed"),
     ]

@@ -35,6 +35,9 @@ def test_bench_rows_on_a_simulated_and_on_a_given_mission(tmp_path: Path) -> Non
         )  # the aligned APE is the smaller
         assert math.isfinite(row.diameter_error_m)
         assert row.realtime_factor == pytest.approx(truth["duration_s"] / row.estimate_s)
+        assert row.run_realtime_factor == pytest.approx(truth["duration_s"] / row.wall_s)
+        assert row.run_cpu_realtime_factor == pytest.approx(truth["duration_s"] / row.run_cpu_s)
+        assert row.estimate_s < row.wall_s and row.run_cpu_s > 0  # the whole run holds the estimate
         assert row.peak_rss_mb > 50  # a child process with numpy/gtsam loaded
     # the same mission given as a folder: read in place, its runs written to the work folder
     given = tmp_path / "given"
@@ -85,6 +88,9 @@ def test_means_over_seeds_and_their_ratios() -> None:
     )
     table = format_markdown(rows, "pipeslam bench (test)")
     assert "RTF (duration / estimate s)" in table and "Mean over seeds" in table
+    assert "RTF whole run wall / CPU" in table
+    rows_1 = [line for line in table.splitlines() if line.startswith("| s | 1 | odometry |")]
+    assert len(rows_1) == 1 and rows_1[0].count("|") == 17  # a column for every header cell
     assert "| s | pipeslam-batch | odometry | 0.50 | 0.10 |" in table  # 3/6 mm and 0.2/2 mm
     saved = json.dumps(rows_as_dicts(rows))
     assert json.dumps(rows_as_dicts(rows_from_dicts(json.loads(saved)))) == saved

@@ -30,7 +30,7 @@ from pipeslam.errors import InputError
 from pipeslam.frontend.lidar_points import rotation_vectors, transform
 from pipeslam.geometry import invert
 
-__all__ = ["PosesAt", "deskew_to_base", "deskew_to_odom", "sample_poses"]
+__all__ = ["PosesAt", "deskew_to_base", "deskew_to_odom", "reference_covariance", "sample_poses"]
 
 FloatArray = NDArray[np.float64]
 PosesAt = Callable[[NDArray[np.int64]], NDArray[np.float64]]
@@ -115,3 +115,33 @@ def deskew_to_base(
     p_odom = deskew_to_odom(points_lidar, point_t_ns, poses_at, T_base_lidar, knots=knots)
     T_ref = sample_poses(poses_at, np.array([t_ref_ns], dtype=np.int64))[0]
     return transform(invert(T_ref), p_odom)
+
+
+def reference_covariance(
+    window_m: float,
+    *,
+    rotation_sigma_rad_per_m: float,
+    rotation_floor_rad: float,
+    along_sigma_rel: float,
+    across_sigma_rel: float,
+    floor_m: float,
+) -> FloatArray:
+    """Covariance (6, 6) of a keyframe's reference pose against its deskewed cloud, ``[rx ry rz tx ty tz]``.
+
+    A keyframe's frames are placed in the odometry frame with the predicted
+    poses ``T̂(t_j)`` and expressed in the base frame of the predicted pose at
+    the keyframe time, ``p = T̂(t_k)⁻¹ T̂(t_j) p_j``.  With the prediction's
+    error ``T̂(t) = T(t) · Exp(η(t))`` the cloud is, to first order, the true
+    one moved by ``η(t_k) − η̄`` (``η̄`` the points' mean error over the
+    window), and a registration of that cloud recovers the *predicted*
+    reference frame: the error ``η(t_k) − η̄`` passes into the registered pose
+    whole, however many points it has.  It is modelled with the dead
+    reckoning's own step model (σ = rate · Δ + floor, base x along the
+    track): ``Δ = window_m`` the points' mean travel between their frame and
+    the keyframe time; the floor holds the error of one pose (an IMU
+    orientation sample's noise, the vibration the encoder does not see).
+    """
+    rotation = rotation_sigma_rad_per_m * window_m + rotation_floor_rad
+    along = along_sigma_rel * window_m + floor_m
+    across = across_sigma_rel * window_m + floor_m
+    return np.diag([rotation**2] * 3 + [along**2, across**2, across**2])

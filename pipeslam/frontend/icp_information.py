@@ -94,8 +94,15 @@ def _information(
     prior: FloatArray,
     plane_bias_rel: float,
     surfaces: _Surfaces,
+    prediction_covariance: FloatArray | None = None,
 ) -> Registration:
-    """The registration at ``T``: sandwich information of the pose, radius offsets marginalised."""
+    """The registration at ``T``: sandwich information of the pose, radius offsets marginalised.
+
+    ``prediction_covariance`` (6, 6), when given, is an error of the clouds'
+    frames that no residual shows (:func:`pipeslam.frontend.deskew.reference_covariance`);
+    it is added to the covariance, ``Λ' = (Λ⁻¹ + Σ)⁻¹ = Λ (I + Σ Λ)⁻¹``
+    (written without ``Λ⁻¹``: a pipe's ``Λ`` is near-singular).
+    """
     r, w, J, H, g = _normal_equations(m, T, dR, robust_kernel_m)
     _check_weight(w, len(m.p))
     sigma2 = float(np.sum(w * r**2) / (w.sum() - 6.0))
@@ -124,6 +131,9 @@ def _information(
     # marginal information of the pose: Schur complement of the radius offsets
     information = full[:6, :6] - full[:6, 6:] @ np.linalg.solve(full[6:, 6:], full[6:, :6])
     information = 0.5 * (information + information.T)
+    if prediction_covariance is not None:
+        information = np.linalg.solve(np.eye(6) + information @ prediction_covariance, information)
+        information = 0.5 * (information + information.T)
     eigenvalues, eigenvectors = np.linalg.eigh(information)
     step = np.linalg.solve(H + np.diag(prior), g)  # the step the iteration would take next
     decrement = float(g @ step) / sigma2

@@ -77,7 +77,7 @@ from numpy.typing import NDArray
 
 from pipeslam.config import PipeslamConfig
 from pipeslam.errors import EstimationError
-from pipeslam.frontend.deskew import PosesAt, deskew_to_odom, sample_poses
+from pipeslam.frontend.deskew import PosesAt, deskew_to_odom, reference_covariance, sample_poses
 from pipeslam.frontend.keyframes import AggregatedKeyframe, KeyframeAggregator
 from pipeslam.frontend.lidar_points import row_norms, transform
 from pipeslam.frontend.lidar_preprocess import (
@@ -122,7 +122,9 @@ class LidarKeyframe:
     perturbation), None for the first keyframe or when ICP failed;
     ``points_raw_base`` (M, 3) the deskewed points before voxelising, in the
     same frame (the axial wall signature needs their density: voxel centroids
-    erase the few-mm gaps of pipe joints).
+    erase the few-mm gaps of pipe joints); ``window_m`` the points' mean
+    predicted travel between their frame and ``t_ns``
+    (:func:`~pipeslam.frontend.deskew.reference_covariance`).
     """
 
     t_ns: int
@@ -135,6 +137,7 @@ class LidarKeyframe:
     T_odom_base: FloatArray
     registration: Registration | None = None
     points_raw_base: FloatArray | None = None
+    window_m: float = 0.0
 
     @property
     def registration_mask(self) -> NDArray[np.bool_]:
@@ -269,6 +272,7 @@ class LidarFrontend:
             fit=fit,
             T_odom_base=agg.T_odom_base,
             points_raw_base=points_base,
+            window_m=_window_m(agg),
         )
         self._register(keyframe, picked)
         self._last = keyframe
@@ -317,6 +321,8 @@ class LidarFrontend:
                 plane_bias_rel=cfg.feature_bias_rel,
                 prior_sigma_m=cfg.icp_prior_sigma_m,
                 prior_sigma_rad=np.radians(cfg.icp_prior_sigma_deg),
+                prediction_covariance=self._reference_covariance(keyframe.window_m)
+                + self._reference_covariance(self._last.window_m),
             )
             T_prev_curr = keyframe.registration.T_target_source
             self._kernel_m = min(
@@ -329,6 +335,18 @@ class LidarFrontend:
                 err,
             )
         local.add_keyframe(points, T_prev_curr, normals, **surface)
+
+    def _reference_covariance(self, window_m: float) -> FloatArray:
+        """A keyframe frame's error against its cloud, by the dead reckoning's step model (config.estimator)."""
+        est = self.config.estimator
+        return reference_covariance(
+            window_m,
+            rotation_sigma_rad_per_m=est.gyro_sigma_rad_per_m,
+            rotation_floor_rad=est.gyro_sigma_floor_rad,
+            along_sigma_rel=est.encoder_sigma_rel,
+            across_sigma_rel=est.nonholonomic_sigma_rel,
+            floor_m=est.encoder_sigma_floor_m,
+        )
 
     def _map_normals(
         self, keyframe: LidarKeyframe, points: FloatArray, use: NDArray[np.bool_]
@@ -374,6 +392,13 @@ class LidarFrontend:
         wall = wall[np.random.default_rng(keyframe.t_ns).permutation(len(wall))]
         wall = wall[first_per_voxel(points[wall], self.cfg.source_voxel_m)]
         return np.sort(np.concatenate([wall, np.flatnonzero(~on_wall)]))
+
+
+def _window_m(agg: AggregatedKeyframe) -> float:
+    """Mean predicted travel (m) of a keyframe's points between their frame's LiDAR origin and the last one's."""
+    counts = np.bincount(agg.frame_index, minlength=agg.n_frames)
+    travel = row_norms(agg.origins_odom - agg.origins_odom[-1])
+    return float(counts @ travel / max(int(counts.sum()), 1))
 
 
 def _moved_fit(fit: LocalPipeFit, T_curr_prev: FloatArray) -> LocalPipeFit:

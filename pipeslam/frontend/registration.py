@@ -119,6 +119,7 @@ def register(
     plane_bias_rel: float = 0.0,
     cylinder_covariances: NDArray | None = None,
     tolerance_chi2: float = 0.0,
+    prediction_covariance: NDArray | None = None,
 ) -> Registration:
     """Align ``points_source`` to ``points_target`` by robust point-to-plane ICP.
 
@@ -180,6 +181,12 @@ def register(
         The pose, its information (see the module docstring for the maths)
         and the diagnostics.  Raises :class:`EstimationError` when fewer than
         seven correspondences carry weight.
+    prediction_covariance : array-like, shape (6, 6), optional
+        Covariance of the source and target clouds' own frames against their
+        points, in ``[rx ry rz tx ty tz]``: an error the residuals cannot show
+        (a keyframe built with predicted poses is expressed in the frame of
+        the predicted pose at its time, :func:`pipeslam.frontend.deskew.reference_covariance`);
+        added to the covariance of the pose.
     """
     src = check_points(points_source, "points_source")
     tgt = check_points(points_target, "points_target")
@@ -206,6 +213,13 @@ def register(
             f"registration needs at least 7 points, got {len(src)} source / {len(tgt)} target"
         )
     surfaces = _Surfaces.check(cylinder_index, cylinders, len(tgt), cylinder_covariances)
+    extra = None
+    if prediction_covariance is not None:
+        extra = np.asarray(prediction_covariance, dtype=float)
+        if extra.shape != (6, 6) or not np.all(np.isfinite(extra)):
+            raise InputError(
+                f"prediction_covariance: expected a finite (6, 6) matrix, got shape {extra.shape}"
+            )
 
     sigmas = np.concatenate(
         [np.repeat([prior_sigma_rad, prior_sigma_m], 3), np.ones(len(surfaces.cylinders))]
@@ -238,6 +252,7 @@ def register(
         prior,
         plane_bias_rel,
         surfaces,
+        extra,
     )
 
 

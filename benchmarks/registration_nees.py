@@ -63,9 +63,10 @@ def registration_errors(
     for prev, kf in itertools.pairwise(keyframes):
         if kf.registration is None:
             continue
-        T_true = invert(sim.truth_pose(np.array([prev.t_ns]))[0]) @ sim.truth_pose(
-            np.array([kf.t_ns])
-        )[0]
+        T_true = (
+            invert(sim.truth_pose(np.array([prev.t_ns]))[0])
+            @ sim.truth_pose(np.array([kf.t_ns]))[0]
+        )
         err = invert(T_true) @ kf.registration.T_target_source
         errors.append(np.concatenate([so3_log(err[:3, :3]), err[:3, 3]]))
         informations.append(kf.registration.information)
@@ -74,7 +75,9 @@ def registration_errors(
 
 
 def summary(errors: NDArray[np.float64], informations: NDArray[np.float64]) -> dict[str, object]:
-    """NEES/6 mean and median, and the rms error in claimed sigmas per eigen-direction (weakest first)."""
+    """NEES/6 mean and median, the rms error in claimed sigmas per eigen-direction (weakest first),
+    and the mean squared one over the four strongest (a straight pipe's two weakest, the slide and
+    the roll, hold next to nothing and add next to nothing to the NEES)."""
     nees = np.einsum("ki,kij,kj->k", errors, informations, errors)
     z = []
     for xi, info in zip(errors, informations, strict=True):
@@ -85,6 +88,7 @@ def summary(errors: NDArray[np.float64], informations: NDArray[np.float64]) -> d
         "nees6_mean": float(np.mean(nees) / 6.0),
         "nees6_median": float(np.median(nees) / 6.0),
         "z_rms_by_eigen": np.sqrt(np.mean(np.square(z), axis=0)).round(2).tolist(),
+        "z2_mean_strong4": float(np.mean(np.square(z)[:, 2:])),
     }
 
 
@@ -92,7 +96,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="lab")
     parser.add_argument("--seeds", type=int, nargs="+", default=[50, 51])
-    parser.add_argument("--prediction", choices=("dead-reckoning", "truth"), default="dead-reckoning")
+    parser.add_argument(
+        "--prediction", choices=("dead-reckoning", "truth"), default="dead-reckoning"
+    )
     parser.add_argument("--set", action="append", default=[], help="config override (repeatable)")
     parser.add_argument("--sim-set", action="append", default=[], help="scenario override")
     args = parser.parse_args()

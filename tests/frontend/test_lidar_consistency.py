@@ -14,6 +14,15 @@ from pipeslam.geometry import invert, so3_log
 
 RADIUS = 0.3
 SPEED = 0.1  # m/s: 1 cm per 10 Hz frame
+# the prediction below is the true motion with a travel miscount of up to ±3 % (σ 1.7 %):
+# the front end's model of the prediction's error (reference_covariance) is told so
+PREDICTION_MODEL = [
+    "estimator.gyro_sigma_rad_per_m=1e-9",
+    "estimator.gyro_sigma_floor_rad=1e-9",
+    "estimator.nonholonomic_sigma_rel=1e-9",
+    "estimator.encoder_sigma_floor_m=1e-9",
+    "estimator.encoder_sigma_rel=0.017",
+]
 
 
 def _nees(world, seeds, range_sigma):
@@ -37,7 +46,7 @@ def _nees(world, seeds, range_sigma):
             T[:, 0, 3] = x_start + scale * (T[:, 0, 3] - x_start)
             return T
 
-        frontend = LidarFrontend(_config(["frontend.lidar.keyframe_distance_m=0.05"]))
+        frontend = LidarFrontend(_config(["frontend.lidar.keyframe_distance_m=0.05", *PREDICTION_MODEL]))
         keyframes = [kf for s in scans if (kf := frontend.add_scan(s, predicted)) is not None]
         for prev, kf in itertools.pairwise(keyframes):
             assert kf.registration is not None

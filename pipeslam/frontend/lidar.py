@@ -38,7 +38,9 @@ and for each keyframe that closes:
    first registration and then ``min(robust_kernel_m, 4.685 σ̂)`` with σ̂ the
    previous registration's robust residual scale (1.4826 · MAD over all its
    correspondences; the kernel-weighted σ would shrink the kernel keyframe
-   after keyframe),
+   after keyframe); the covariance adds both keyframes' prediction
+   error against their clouds (:func:`~pipeslam.frontend.deskew.reference_covariance`
+   over the points' mean travel to the keyframe time, ``window_m``),
 7. add the thinned keyframe, its normals and its cylinder to the local map
    at that relative pose.
 

@@ -51,6 +51,18 @@ complement) from the information.  Measured (seeded Monte-Carlo,
 NEES mean 4–8 on a straight synthetic pipe for range noise 2–20 mm, 4–9 on
 lab (3 seeds); at joints 3 (2 mm noise), 14–21 (5 mm; median 8–13, a few
 pairs overconfident about the axial slide), 12 (20 mm).
+Inside the pipeline one more error enters that no residual shows
+(``prediction_covariance``, :func:`pipeslam.frontend.deskew.reference_covariance`):
+a keyframe gathered from dead-reckoned frames is expressed in the frame of the
+dead-reckoned pose at its time, so that pose's error against the frames'
+(an IMU orientation sample's noise, vibration the encoder does not see, the
+travel direction) moves the whole cloud and passes into the registered pose
+whatever the point count; the two keyframes' are added to the covariance,
+``Cov = H⁻¹ M H⁻¹ + Σ_k + Σ_{k−1}``.  Measured
+(``benchmarks/registration_nees.py``, the mission's own dead reckoning as
+prediction): NEES/6 mean 298 without it, 0.69 with it on lab seeds 50-51 (26
+pairs), 0.56 on sewer seed 50 (3 m, 30 pairs); with the true motion as the
+prediction 2.4 without it (lab seed 50).
 Honest normals matter as much: a normal tilted by noise gives a straight
 pipe's wall a spurious axial component, i.e. information along the axis the
 wall does not hold.  :class:`LocalMap` therefore takes the normals of each

@@ -65,10 +65,10 @@ def test_registration_nees_is_consistent_in_a_straight_pipe():
 
 @pytest.mark.xfail(
     strict=True,
-    reason="at joints (5 mm noise) NEES mean 10.4 / 22.9 / 6.1 over seeds 1-3 / 4-6 / 7-9, "
-    "median 5.7 / 5.7 / 4.2 (was mean 13.6 / 24.6 / 10.5, median 8.0 / 13.7 / 10.7): a few pairs "
-    "are overconfident about the axial slide; which noisy joint-face points are labelled off the "
-    "wall depends on the viewpoint",
+    reason="at joints (5 mm noise) NEES mean 13.2 / 17.1 / 6.2 over seeds 1-3 / 4-6 / 7-9, "
+    "median 8.1 / 3.7 / 4.1, with the prediction's error model: one or two pairs per three "
+    "drives reach 25-131 (overconfident about the axial slide: which noisy joint-face points are "
+    "labelled off the wall depends on the viewpoint), the rest lie at 1-10",
 )
 def test_registration_nees_is_consistent_at_joints():
     world = straight_pipe(radius=RADIUS, joints=(1.0, 1.5, 2.0), gap_depth=0.03, gap_width=0.05)

@@ -10,6 +10,7 @@ import pytest
 from test_lidar_synth import T_BASE_LIDAR, bend_pipe, pose_fn, simulate_scans, straight_pipe
 
 from pipeslam.errors import EstimationError, InputError
+from pipeslam.frontend.deskew import reference_covariance
 from pipeslam.frontend.lidar_preprocess import range_mask, voxel_downsample
 from pipeslam.frontend.registration import LocalMap, register, register_coarse_to_fine
 from pipeslam.geometry import invert, make_transform, matrix_from_rpy, so3_log, transform_points
@@ -233,3 +234,51 @@ def test_register_rejects_mismatched_surfaces_and_labels():
         )
     with pytest.raises(InputError, match=r"labels_source: expected shape \(200,\)"):
         register(pts, pts, np.eye(4), normals_target=normals, labels_source=np.zeros(3), **kwargs)
+
+
+def test_a_mis_set_source_frame_passes_whole_into_the_pose_and_the_prediction_term_covers_it():
+    rng = np.random.default_rng(7)
+    u, v = rng.uniform(-1, 1, (2, 3000))
+    zero = np.zeros_like(u)
+    pts = np.vstack(
+        [np.column_stack([u, v, zero]), np.column_stack([u, zero, v]), np.column_stack([zero, u, v])]
+    )
+    tgt = pts + rng.normal(0, 0.001, pts.shape)
+    src = pts + rng.normal(0, 0.001, pts.shape)
+    # the source cloud expressed in a frame that is off by eta (a keyframe's predicted reference pose)
+    eta = make_transform(matrix_from_rpy([0.002, -0.001, 0.0015]), [0.001, -0.002, 0.0005])
+    kwargs = dict(max_correspondence_m=0.1, robust_kernel_m=0.05, max_iterations=50)
+    exact = register(src, tgt, np.eye(4), normal_radius_m=0.15, **kwargs)
+    off = register(transform_points(invert(eta), src), tgt, np.eye(4), normal_radius_m=0.15, **kwargs)
+    # the residuals are the same, so the residual-based information cannot see the error...
+    assert off.residual_sigma_m == pytest.approx(exact.residual_sigma_m, rel=1e-3)
+    ratio = np.linalg.eigvals(np.linalg.solve(exact.information, off.information)).real
+    assert 0.8 < ratio.min() and ratio.max() < 1.25, ratio
+    # ...which the pose takes whole: T_reg = T_exact · eta
+    err = invert(exact.T_target_source @ eta) @ off.T_target_source
+    assert np.linalg.norm(err[:3, 3]) < 1e-5 and _angle_deg(err[:3, :3]) < 1e-3
+    # the prediction term adds its covariance to the registration's: Cov = Λ⁻¹ + Σ
+    sigma = np.diag(np.r_[np.full(3, 0.002), np.full(3, 0.001)] ** 2)
+    covered = register(
+        src, tgt, np.eye(4), normal_radius_m=0.15, prediction_covariance=sigma, **kwargs
+    )
+    np.testing.assert_allclose(
+        np.linalg.inv(covered.information), np.linalg.inv(exact.information) + sigma, rtol=1e-6
+    )
+    np.testing.assert_allclose(covered.T_target_source, exact.T_target_source)
+    with pytest.raises(InputError, match="prediction_covariance"):
+        register(src, tgt, np.eye(4), prediction_covariance=np.eye(3), **kwargs)
+
+
+def test_reference_covariance_follows_the_dead_reckoning_step_model():
+    cov = reference_covariance(
+        0.05,
+        rotation_sigma_rad_per_m=0.003,
+        rotation_floor_rad=2e-4,
+        along_sigma_rel=0.003,
+        across_sigma_rel=0.02,
+        floor_m=3e-4,
+    )
+    expected = [3.5e-4] * 3 + [4.5e-4, 1.3e-3, 1.3e-3]
+    np.testing.assert_allclose(np.sqrt(np.diag(cov)), expected)
+    assert np.count_nonzero(cov - np.diag(np.diag(cov))) == 0

@@ -14,6 +14,15 @@ from pipeslam.geometry import invert, so3_log
 
 RADIUS = 0.3
 SPEED = 0.1  # m/s: 1 cm per 10 Hz frame
+# the prediction below is the true motion with a travel miscount of up to ±3 % (σ 1.7 %):
+# the front end's model of the prediction's error (reference_covariance) is told so
+PREDICTION_MODEL = [
+    "estimator.gyro_sigma_rad_per_m=1e-9",
+    "estimator.gyro_sigma_floor_rad=1e-9",
+    "estimator.nonholonomic_sigma_rel=1e-9",
+    "estimator.encoder_sigma_floor_m=1e-9",
+    "estimator.encoder_sigma_rel=0.017",
+]
 
 
 def _nees(world, seeds, range_sigma):
@@ -37,7 +46,7 @@ def _nees(world, seeds, range_sigma):
             T[:, 0, 3] = x_start + scale * (T[:, 0, 3] - x_start)
             return T
 
-        frontend = LidarFrontend(_config(["frontend.lidar.keyframe_distance_m=0.05"]))
+        frontend = LidarFrontend(_config(["frontend.lidar.keyframe_distance_m=0.05", *PREDICTION_MODEL]))
         keyframes = [kf for s in scans if (kf := frontend.add_scan(s, predicted)) is not None]
         for prev, kf in itertools.pairwise(keyframes):
             assert kf.registration is not None
@@ -56,10 +65,10 @@ def test_registration_nees_is_consistent_in_a_straight_pipe():
 
 @pytest.mark.xfail(
     strict=True,
-    reason="at joints (5 mm noise) NEES mean 10.4 / 22.9 / 6.1 over seeds 1-3 / 4-6 / 7-9, "
-    "median 5.7 / 5.7 / 4.2 (was mean 13.6 / 24.6 / 10.5, median 8.0 / 13.7 / 10.7): a few pairs "
-    "are overconfident about the axial slide; which noisy joint-face points are labelled off the "
-    "wall depends on the viewpoint",
+    reason="at joints (5 mm noise) NEES mean 13.2 / 17.1 / 6.2 over seeds 1-3 / 4-6 / 7-9, "
+    "median 8.1 / 3.7 / 4.1, with the prediction's error model: one or two pairs per three "
+    "drives reach 25-131 (overconfident about the axial slide: which noisy joint-face points are "
+    "labelled off the wall depends on the viewpoint), the rest lie at 1-10",
 )
 def test_registration_nees_is_consistent_at_joints():
     world = straight_pipe(radius=RADIUS, joints=(1.0, 1.5, 2.0), gap_depth=0.03, gap_width=0.05)

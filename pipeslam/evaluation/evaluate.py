@@ -10,6 +10,9 @@
                     "rpe": {"delta", "delta_unit", "delta_m", "rmse_m", "mean_m", "pairs", ["note"]}},
      "diameter": {"value_m", "true_m", "error_m", "precision_2sigma_m", "covered",
                   "pieces_rmse_m", "pieces_covered_fraction", "pieces": [...]} | null,
+     "ovality": {"pieces": [{"index", "start_m", "end_m", "true_ovality", "profile_ovality",
+                             "profile_error_pp", "segment_ovality", "segment_error_pp"}],
+                 "oval_max_error_pp", "tolerance_pp", "passed"},
      "anomalies": {"precision", "recall", "f1", "tolerance_m", "true", "reported", "matched",
                    "chainage_rmse_m", "clock_rmse_deg", "depth_rmse_m", "matches": [...],
                    "missed": [...], "false": [...], "per_kind": {...}, "ends": {...} | null,
@@ -36,7 +39,8 @@ from pipeslam.evaluation.anomalies import (
 )
 from pipeslam.evaluation.consistency import nees
 from pipeslam.evaluation.diameter import diameter_errors
-from pipeslam.evaluation.inputs import read_run, read_truth
+from pipeslam.evaluation.inputs import read_profile, read_run, read_truth
+from pipeslam.evaluation.ovality import ovality_errors
 from pipeslam.evaluation.trajectory import trajectory_errors
 from pipeslam.types import Trajectory
 
@@ -70,6 +74,8 @@ def evaluate_run(
         ``run``, ``truth``, ``trajectory`` (see
         :func:`~pipeslam.evaluation.trajectory.trajectory_errors`),
         ``diameter`` (:func:`~pipeslam.evaluation.diameter.diameter_errors`),
+        ``ovality`` (:func:`~pipeslam.evaluation.ovality.ovality_errors`, from
+        profile.csv when the run has one),
         ``anomalies`` (:func:`~pipeslam.evaluation.anomalies.match_anomalies`
         at ``anomaly_tolerance_m``, with ``issue_check``:
         :func:`~pipeslam.evaluation.anomalies.tolerance_check` at 5 cm, 20°,
@@ -123,11 +129,16 @@ def evaluate_run(
         notes.append(f"diameter: {run_dir / 'report.json'} has no 'diameter.value_m', not scored")
     else:
         diameter = diameter_errors(report, truth)
+    profile = read_profile(run_dir / "profile.csv")
+    if profile is None:
+        notes.append(f"ovality: {run_dir / 'profile.csv'} not found, scored from the segments only")
+    ovality = ovality_errors(profile, report.get("segments") or [], truth["pieces"])
     return {
         "run": str(run_dir),
         "truth": str(truth_dir),
         "trajectory": trajectory,
         "diameter": diameter,
+        "ovality": ovality,
         "anomalies": anomalies,
         "consistency": consistency,
         "notes": notes,

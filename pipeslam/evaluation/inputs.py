@@ -19,7 +19,7 @@ from pipeslam.errors import InputError
 from pipeslam.io.tum import read_tum
 from pipeslam.types import Trajectory
 
-__all__ = ["read_covariances", "read_json", "read_run", "read_truth"]
+__all__ = ["read_covariances", "read_json", "read_profile", "read_run", "read_truth"]
 
 COVARIANCE_STAMP_TOL_NS = 1_000_000
 _ITEM_FIELDS = {
@@ -135,6 +135,27 @@ def read_run(run_dir: Path) -> tuple[Trajectory, Trajectory | None, dict[str, An
     cov_path = run_dir / "covariance.npz"
     with_cov = read_covariances(cov_path, est) if cov_path.is_file() else None
     return est, with_cov, report
+
+
+def read_profile(path: Path) -> dict[str, np.ndarray] | None:
+    """profile.csv's columns by name (header line, then numbers; empty cells NaN); None if absent."""
+    path = Path(path)
+    if not path.is_file():
+        return None
+    try:
+        with open(path) as fh:
+            names = fh.readline().strip().split(",")
+        data = np.genfromtxt(path, delimiter=",", skip_header=1, dtype=float, ndmin=2)
+    except (OSError, ValueError) as err:
+        raise InputError(f"{path}: not a readable CSV ({err})") from err
+    if data.size and data.shape[1] != len(names):
+        raise InputError(f"{path}: {data.shape[1]} columns, header names {len(names)}")
+    data = data.reshape(-1, len(names))
+    columns = {name: data[:, i] for i, name in enumerate(names)}
+    for name in ("chainage_m", "ovality"):
+        if name not in columns:
+            raise InputError(f"{path}: no column '{name}'")
+    return columns
 
 
 def read_truth(truth_dir: Path) -> tuple[Trajectory, dict[str, Any]]:

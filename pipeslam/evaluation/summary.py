@@ -56,6 +56,14 @@ def _anomaly_rows(anom: dict[str, Any] | None) -> list[tuple[str, str]]:
     ]
 
 
+def _ovality_rows(ov: dict[str, Any] | None) -> list[tuple[str, str]]:
+    if ov is None or ov["passed"] is None:
+        return []
+    worst = "n/a" if ov["oval_max_error_pp"] is None else f"{ov['oval_max_error_pp']:.2f} pp"
+    verdict = "within" if ov["passed"] else "beyond"
+    return [("oval pieces' ovality error", f"{worst} ({verdict} {ov['tolerance_pp']:.1f} pp)")]
+
+
 def _nees_rows(cons: dict[str, Any] | None) -> list[tuple[str, str]]:
     if cons is None:
         return [("NEES", "n/a (no covariance.npz)")]
@@ -74,6 +82,7 @@ def summary_rows(result: dict[str, Any]) -> list[tuple[str, str]]:
     return [
         *_trajectory_rows(result["trajectory"]),
         *_diameter_rows(result["diameter"]),
+        *_ovality_rows(result.get("ovality")),
         *_anomaly_rows(result["anomalies"]),
         *_nees_rows(result["consistency"]),
     ]

@@ -3,10 +3,19 @@
 A joint gap between two pipe pieces is often narrower than a wall-grid cell
 (1 cm against 2 cm), so it is found on rings of ``joint_bin_m`` along the
 axis instead: over each window of two neighbouring rings, f = the points
-deeper outward than ``t = max(detect_depth_m / 2, 3 σ_point)`` (σ_point the
-robust spread of single points' deviations) over the mean count of one ring
-(so a gap split by a ring edge counts fully).  A clean wall has f ≈ 0 (a 3σ
-tail); a gap as wide as a ring has f ≈ the share of its points past t.
+deeper outward than ``t = max(3 σ_point, detect_depth_m / 10)`` (σ_point the
+robust spread of single points' deviations; the floor only binds on
+noise-free data) over the mean count of one ring (so a gap split by a ring
+edge counts fully), less its median over ±2.5 ``joint_max_length_m`` (the
+wall's own outward rate on both sides).  f · ``joint_bin_m`` is the width of
+the band that steps outward: a clean wall has f ≈ 0 (a 3σ tail); a gap as
+wide as a ring has f ≈ the share of its points past t.  t is a noise level,
+not a depth: a gap is seen shallower than it is over part of its width (a ray
+at angle α to the wall reaches depth (g − x)·tan α at x from the gap's near
+edge before it meets the far face), so a depth threshold cuts the band a
+sensor looking along the wall sees: pirate-50's 6 mm × 4 mm sleeve gap seen by
+the 30° laser cone gave f = 0.24 past 1.5 mm (missed), 0.59 past 3σ = 0.75 mm,
+while the clean wall outside bends and junctions stayed at f ≤ 0.007.
 
 Seen from close by (0.3–0.5 m along the pipe, grazing the wall at a forward
 LiDAR's field edge) the clean wall itself returns many points past t, and a
@@ -88,12 +97,15 @@ def detect_joints(
     s0 = float(np.floor(s.min() / step) * step)
     n = int(np.floor((s.max() - s0) / step)) + 1
     ring = np.floor((s - s0) / step).astype(np.int64)
-    out = dev < -max(0.5 * cfg.detect_depth_m, 3.0 * point_sigma_m)
+    out = dev < -max(3.0 * point_sigma_m, 0.1 * cfg.detect_depth_m)
     total = np.bincount(ring, minlength=n + 1).astype(float)
     n_out = np.bincount(ring, weights=out.astype(float), minlength=n + 1)
     # outward points in a window of two rings per mean ring count: a gap split by a ring edge counts fully
     frac = (n_out[:-1] + n_out[1:]) / np.maximum(0.5 * (total[:-1] + total[1:]), 1.0)
     total = total[:-1]
+    # above the wall's own outward rate on both sides (the median over ±2.5 joint lengths)
+    half = round(2.5 * cfg.joint_max_length_m / step)
+    frac = frac - median_filter(frac, size=2 * half + 1, mode="constant")  # no wall beyond the data
     sector = np.floor(clock / 30.0).astype(np.int64) % 12
     per_sector = np.bincount(ring[out] * 12 + sector[out], minlength=(n + 1) * 12).reshape(
         n + 1, 12
@@ -109,7 +121,6 @@ def detect_joints(
             ring, n, out, s, view_chainage_m[ok], cfg.joint_view_cell_m
         )
         # above the local background (the median over ±2.5 joint lengths): a broad rise is no joint
-        half = round(2.5 * cfg.joint_max_length_m / step)
         excess = excess - median_filter(excess, size=2 * half + 1, mode="nearest")
         multi = n_views >= _MIN_VIEWS
         overlapping = bool(inside.any()) and float(np.median(n_views[inside])) >= _MIN_VIEWS

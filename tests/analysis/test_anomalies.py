@@ -193,3 +193,32 @@ def test_an_excess_only_near_grazing_views_show_is_no_joint():
     found = detect_joints(s, clock, dev, 0.001, (0.0, 6.0), cfg, view)
     assert len(found) == 1 and found[0].chainage_m == pytest.approx(4.505, abs=0.01)
     assert found[0].details["quiet_excess"] >= 0.1
+
+
+def _ring_wall(rng: np.random.Generator, gap_at: float | None) -> tuple[np.ndarray, ...]:
+    """A laser ring's wall on 0 … 2 m: 1080 points per cm (rings of 360 every 3.3 mm, their
+    chainage spread by the keyframes' speeds), σ = 0.25 mm.  A 4.5 mm × 4 mm sleeve gap at
+    ``gap_at`` seen through the 30° cone: a ray meeting the wall's line at x from the gap's
+    near edge runs on outward until the far face stops it, at the far edge's chainage and depth
+    (4.5 mm − x)·tan 30° < 4 mm: the gap is seen shallower than it is (pirate-50's)."""
+    s = rng.uniform(0.0, 2.0, 216_000)
+    dev = rng.normal(0.0, 2.5e-4, len(s))
+    if gap_at is not None:
+        x = s - gap_at
+        inside = (x >= 0.0) & (x < 0.0045)
+        dev[inside] -= (0.0045 - x[inside]) * np.tan(np.radians(30.0))
+        s[inside] = gap_at + 0.0045
+    return s, rng.uniform(0.0, 360.0, len(s)), dev
+
+
+def test_a_ring_sees_a_narrow_gap_shallower_than_it_is_and_still_finds_it():
+    """The outward threshold is a noise level (3σ), not a depth: past detect_depth / 2 = 1.5 mm
+    only 1.9 mm of the gap's 4.5 mm show (f = 0.19 < 0.25: missed, as on pirate-50); past
+    3σ = 0.75 mm 3.2 mm do.  A clean ring wall gives no joint."""
+    cfg = PipeslamConfig().analysis
+    s, clock, dev = _ring_wall(np.random.default_rng(11), 1.203)
+    found = detect_joints(s, clock, dev, 2.5e-4, (0.0, 2.0), cfg)
+    assert len(found) == 1 and found[0].chainage_m == pytest.approx(1.2075, abs=0.01)
+    assert found[0].details["outward_fraction"] >= cfg.joint_min_fraction
+    s, clock, dev = _ring_wall(np.random.default_rng(12), None)
+    assert detect_joints(s, clock, dev, 2.5e-4, (0.0, 2.0), cfg) == []

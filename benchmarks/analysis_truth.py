@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import pickle
 from pathlib import Path
 from typing import Any
@@ -125,11 +124,19 @@ def _lines(name: str, result: dict[str, Any]) -> list[str]:
     lines += [f"  MISSED {a['kind']:10s} s={a['chainage_m']:7.3f}" for a in an["missed"]]
     lines += [f"  FALSE  {a['kind']:10s} s={a['chainage_m']:7.3f}" for a in an["false"]]
     lines += [f"  check: {f['kind']} at {f['true_chainage_m']:.3f}: {f['reason']}" for f in check["failures"]]
-    dia = result.get("diameter") or {}
-    pieces = dia.get("pieces") or []
-    ov = [p for p in pieces if p.get("true_ovality") not in (None, 0.0)]
-    lines += [f"  ovality piece: {json.dumps(p)}" for p in ov]
+    ov = result.get("ovality") or {}
+    for p in ov.get("pieces") or []:
+        if p["true_ovality"] > 0:
+            lines.append(
+                f"  ovality piece {p['index']} ({p['start_m']:.2f}-{p['end_m']:.2f} m): true "
+                f"{100 * p['true_ovality']:.2f} %, profile {_pct(p['profile_ovality'])}, "
+                f"segments {_pct(p['segment_ovality'])}"
+            )
     return lines
+
+
+def _pct(value: float | None) -> str:
+    return "-" if value is None else f"{100 * value:.2f} %"
 
 
 def main() -> None:

@@ -8,7 +8,7 @@ axis is modelled as a short Fourier series of the clock angle θ::
 ``a₀`` is the mean radius, ``(a₁, b₁)`` the offset of the true centre from the
 provisional axis along (up, right), and ``(a₂, b₂)`` the ovality.  All slices
 are solved at once from per-slice normal equations accumulated with
-``np.bincount`` (no loop over points), re-weighted with Tukey's biweight
+``np.add.reduceat`` over the points in slice order (no loop over points), re-weighted with Tukey's biweight
 (c = 4.685 × the slice's 1.4826·MAD scale, capped at twice the median scale
 of all slices so that a slice largely covered by a defect cannot widen its
 own acceptance band).
@@ -30,6 +30,8 @@ BoolArray = NDArray[np.bool_]
 
 _TUKEY_C = 4.685
 _MAD = 1.4826
+#: groups of at least this many values on average are medianed by selection, not one sort
+_SELECT_MIN_MEAN = 64
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,21 +65,42 @@ def evaluate(coeffs: FloatArray, theta_rad: FloatArray) -> FloatArray:
     return np.einsum("ij,ij->i", design_matrix(theta_rad, order), coeffs)
 
 
+def _group_order(groups: IntArray, n_groups: int) -> IntArray:
+    """Indices that sort ``groups`` (N,) by group id, each group's points in their original order."""
+    small = groups.astype(np.int16) if n_groups <= np.iinfo(np.int16).max else groups
+    return np.argsort(small, kind="stable")  # a radix sort for 16-bit ids
+
+
 def group_median(values: FloatArray, groups: IntArray, n_groups: int) -> FloatArray:
-    """Median of ``values`` (N,) within each group id of ``groups`` (N,) in [0, n_groups); NaN if empty."""
+    """Median of ``values`` (N,) within each group id of ``groups`` (N,) in [0, n_groups); NaN if empty.
+
+    Few large groups (a mean of at least ``_SELECT_MIN_MEAN`` values each,
+    e.g. the slices of a wall fit): the values are ordered by group once (a
+    radix sort) and each group's two middle order statistics are selected
+    (``np.partition``, linear time).  Many small groups (grid cells): one sort
+    by (group, value).  Both give the same order statistics, so the same medians.
+    """
     out = np.full(n_groups, np.nan)
     if values.size == 0:
         return out
+    n = values.size
+    counts = np.bincount(groups, minlength=n_groups)
+    starts = np.cumsum(counts) - counts
+    has = counts > 0
+    if np.count_nonzero(has) * _SELECT_MIN_MEAN <= n:
+        v = values[_group_order(groups, n_groups)]
+        for g in np.flatnonzero(has):
+            c, s0 = int(counts[g]), int(starts[g])
+            lo, hi = (c - 1) // 2, c // 2
+            part = np.partition(v[s0 : s0 + c], (lo, hi))
+            out[g] = 0.5 * (part[lo] + part[hi])
+        return out
     # sort by (group, value) as one int64 key: group · N + the value's rank (4x faster than
     # lexsort; equal values may swap ranks, which leaves every median unchanged)
-    n = values.size
     rank = np.empty(n, dtype=np.int64)
     rank[np.argsort(values)] = np.arange(n)
     order = np.argsort(groups.astype(np.int64) * n + rank)
-    v, g = values[order], groups[order]
-    counts = np.bincount(g, minlength=n_groups)
-    starts = np.cumsum(counts) - counts
-    has = counts > 0
+    v = values[order]
     lo = starts[has] + (counts[has] - 1) // 2
     hi = starts[has] + counts[has] // 2
     out[has] = 0.5 * (v[lo] + v[hi])
@@ -138,15 +161,20 @@ def fit_harmonics(
     iu, ju = np.triu_indices(n_par)
     # the per-point products of the normal equations, one contiguous row per term:
     # Aᵢ·Aⱼ (upper triangle) then Aᵢ·ρ; each round only reweights them
-    terms = np.concatenate(
-        [A[:, iu] * A[:, ju], A * np.nan_to_num(rho_m)[:, None]], axis=1
-    ).T.copy()
+    # in slice order, so that each slice's sums are one contiguous np.add.reduceat segment
+    order = _group_order(idx, n_slices)
+    per_slice = np.bincount(idx, minlength=n_slices)
+    seen = per_slice > 0
+    starts = (np.cumsum(per_slice) - per_slice)[seen]
+    A_sorted = A[order].T.copy()  # (2K+1, N), one contiguous row per column of A
+    terms = np.concatenate([A_sorted[iu] * A_sorted[ju], A_sorted * np.nan_to_num(rho_m)[order]])
+    weighted = np.empty_like(terms)
     n_tri = len(iu)
     for it in range(iterations + 1):
         N = np.zeros((n_slices, n_par, n_par))
-        sums = np.stack(
-            [np.bincount(idx, weights=w * row, minlength=n_slices) for row in terms], axis=1
-        )
+        sums = np.zeros((n_slices, len(terms)))
+        np.multiply(terms, w[order], out=weighted)
+        sums[seen] = np.add.reduceat(weighted, starts, axis=1).T
         N[:, iu, ju] = sums[:, :n_tri]
         N[:, ju, iu] = sums[:, :n_tri]
         b = sums[:, n_tri:]
@@ -156,7 +184,7 @@ def fit_harmonics(
         coeffs[:] = np.nan
         if np.any(ok):
             coeffs[ok] = np.linalg.solve(N[ok], b[ok][..., None])[..., 0]
-        resid = rho_m - np.einsum("ij,ij->i", A, np.nan_to_num(coeffs[idx]))
+        resid = rho_m - np.einsum("ij,ij->i", A, np.nan_to_num(coeffs)[idx])
         resid = np.where(valid & ok[idx], resid, np.nan)
         scale = _MAD * group_median(np.abs(resid[valid]), idx[valid], n_slices)
         if it == iterations:

@@ -51,6 +51,18 @@ complement) from the information.  Measured (seeded Monte-Carlo,
 NEES mean 4–8 on a straight synthetic pipe for range noise 2–20 mm, 4–9 on
 lab (3 seeds); at joints 3 (2 mm noise), 14–21 (5 mm; median 8–13, a few
 pairs overconfident about the axial slide), 12 (20 mm).
+Inside the pipeline one more error enters that no residual shows
+(``prediction_covariance``, :func:`pipeslam.frontend.deskew.reference_covariance`):
+a keyframe gathered from dead-reckoned frames is expressed in the frame of the
+dead-reckoned pose at its time, so that pose's error against the frames'
+(an IMU orientation sample's noise, vibration the encoder does not see, the
+travel direction) moves the whole cloud and passes into the registered pose
+whatever the point count; the two keyframes' are added to the covariance,
+``Cov = H⁻¹ M H⁻¹ + Σ_k + Σ_{k−1}``.  Measured
+(``benchmarks/registration_nees.py``, the mission's own dead reckoning as
+prediction): NEES/6 mean 298 without it, 0.69 with it on lab seeds 50-51 (26
+pairs), 0.56 on sewer seed 50 (3 m, 30 pairs); with the true motion as the
+prediction 2.4 without it (lab seed 50).
 Honest normals matter as much: a normal tilted by noise gives a straight
 pipe's wall a spurious axial component, i.e. information along the axis the
 wall does not hold.  :class:`LocalMap` therefore takes the normals of each
@@ -119,6 +131,7 @@ def register(
     plane_bias_rel: float = 0.0,
     cylinder_covariances: NDArray | None = None,
     tolerance_chi2: float = 0.0,
+    prediction_covariance: NDArray | None = None,
 ) -> Registration:
     """Align ``points_source`` to ``points_target`` by robust point-to-plane ICP.
 
@@ -180,6 +193,12 @@ def register(
         The pose, its information (see the module docstring for the maths)
         and the diagnostics.  Raises :class:`EstimationError` when fewer than
         seven correspondences carry weight.
+    prediction_covariance : array-like, shape (6, 6), optional
+        Covariance of the source and target clouds' own frames against their
+        points, in ``[rx ry rz tx ty tz]``: an error the residuals cannot show
+        (a keyframe built with predicted poses is expressed in the frame of
+        the predicted pose at its time, :func:`pipeslam.frontend.deskew.reference_covariance`);
+        added to the covariance of the pose.
     """
     src = check_points(points_source, "points_source")
     tgt = check_points(points_target, "points_target")
@@ -206,6 +225,13 @@ def register(
             f"registration needs at least 7 points, got {len(src)} source / {len(tgt)} target"
         )
     surfaces = _Surfaces.check(cylinder_index, cylinders, len(tgt), cylinder_covariances)
+    extra = None
+    if prediction_covariance is not None:
+        extra = np.asarray(prediction_covariance, dtype=float)
+        if extra.shape != (6, 6) or not np.all(np.isfinite(extra)):
+            raise InputError(
+                f"prediction_covariance: expected a finite (6, 6) matrix, got shape {extra.shape}"
+            )
 
     sigmas = np.concatenate(
         [np.repeat([prior_sigma_rad, prior_sigma_m], 3), np.ones(len(surfaces.cylinders))]
@@ -238,6 +264,7 @@ def register(
         prior,
         plane_bias_rel,
         surfaces,
+        extra,
     )
 
 

@@ -101,9 +101,9 @@ def group_median(values: FloatArray, groups: IntArray, n_groups: int) -> FloatAr
     rank[np.argsort(values)] = np.arange(n)
     order = np.argsort(groups.astype(np.int64) * n + rank)
     v = values[order]
-    lo = starts[has] + (counts[has] - 1) // 2
-    hi = starts[has] + counts[has] // 2
-    out[has] = 0.5 * (v[lo] + v[hi])
+    lower = starts[has] + (counts[has] - 1) // 2
+    upper = starts[has] + counts[has] // 2
+    out[has] = 0.5 * (v[lower] + v[upper])
     return out
 
 
@@ -162,18 +162,18 @@ def fit_harmonics(
     # the per-point products of the normal equations, one contiguous row per term:
     # Aᵢ·Aⱼ (upper triangle) then Aᵢ·ρ; each round only reweights them
     # in slice order, so that each slice's sums are one contiguous np.add.reduceat segment
-    order = _group_order(idx, n_slices)
+    slice_order = _group_order(idx, n_slices)
     per_slice = np.bincount(idx, minlength=n_slices)
     seen = per_slice > 0
     starts = (np.cumsum(per_slice) - per_slice)[seen]
-    A_sorted = A[order].T.copy()  # (2K+1, N), one contiguous row per column of A
-    terms = np.concatenate([A_sorted[iu] * A_sorted[ju], A_sorted * np.nan_to_num(rho_m)[order]])
+    A_sorted = A[slice_order].T.copy()  # (2K+1, N), one contiguous row per column of A
+    terms = np.concatenate([A_sorted[iu] * A_sorted[ju], A_sorted * np.nan_to_num(rho_m)[slice_order]])
     weighted = np.empty_like(terms)
     n_tri = len(iu)
     for it in range(iterations + 1):
         N = np.zeros((n_slices, n_par, n_par))
         sums = np.zeros((n_slices, len(terms)))
-        np.multiply(terms, w[order], out=weighted)
+        np.multiply(terms, w[slice_order], out=weighted)
         sums[seen] = np.add.reduceat(weighted, starts, axis=1).T
         N[:, iu, ju] = sums[:, :n_tri]
         N[:, ju, iu] = sums[:, :n_tri]
@@ -196,7 +196,7 @@ def fit_harmonics(
             if np.any(ok):
                 cov[ok] = np.linalg.inv(N[ok]) * s0[ok, None, None]
             break
-        typical = np.nanmedian(scale) if np.any(np.isfinite(scale)) else np.inf
+        typical = float(np.nanmedian(scale)) if np.any(np.isfinite(scale)) else np.inf
         capped = np.minimum(scale, 2.0 * typical)  # a slice full of defect is not noisier
         u = resid / (_TUKEY_C * np.maximum(capped[idx], 1e-6))
         w = np.where(np.abs(u) < 1.0, (1.0 - u**2) ** 2, 0.0)

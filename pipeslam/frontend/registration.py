@@ -330,7 +330,7 @@ def _gauss_newton(
         _check_weight(w, len(m.p))
         xi = np.concatenate([so3_log(R0t @ T[:3, :3]), R0t @ (T[:3, 3] - t0), dR])
         gradient = g + prior * xi
-        delta = -np.linalg.solve(H + np.diag(prior), gradient)
+        delta: FloatArray = -np.linalg.solve(H + np.diag(prior), gradient).astype(np.float64)
         T, dR = _retract(T, delta[:6]), dR + delta[6:]
         step = float(np.abs(delta[:6]).max())
         sigma2 = max(float(np.sum(w * r**2) / (w.sum() - 6.0)), 1e-300)

@@ -166,7 +166,7 @@ def _normal_equations(
     g = np.zeros(3 + 2 * F)
 
     def per_frame(values: FloatArray) -> FloatArray:
-        return np.bincount(f_idx, weights=values, minlength=F)
+        return np.asarray(np.bincount(f_idx, weights=values, minlength=F), dtype=np.float64)
 
     for a in range(2):
         for b in range(a, 2):

@@ -39,8 +39,8 @@ from pipeslam.frontend.keyframes import KeyframeAggregator
 from pipeslam.frontend.lidar import LidarFrontend
 from pipeslam.frontend.lidar_preprocess import statistical_outlier_mask
 from pipeslam.frontend.local_map import LocalMap
-from pipeslam.geometry import invert, so3_log
 from pipeslam.sim import load_scenario, simulate_mission
+from pipeslam.sim.replay import registration_errors
 from pipeslam.types import LidarScan, Role
 
 
@@ -143,19 +143,12 @@ def main() -> None:
     )
 
     # consistency of the registration information against the true relative poses
+    errors, informations, _ = registration_errors(keyframes, sim.truth_pose)
     z = []
-    for prev, kf in itertools.pairwise(keyframes):
-        if kf.registration is None:
-            continue
-        T_true = (
-            invert(sim.truth_pose(np.array([prev.t_ns]))[0])
-            @ sim.truth_pose(np.array([kf.t_ns]))[0]
-        )
-        err = invert(T_true) @ kf.registration.T_target_source
-        xi = np.concatenate([so3_log(err[:3, :3]), err[:3, 3]])
-        reg = kf.registration
-        z_eig = reg.eigenvectors.T @ xi * np.sqrt(np.clip(reg.eigenvalues, 0.0, None))
-        z.append((z_eig, float(xi @ reg.information @ xi)))
+    for xi, information in zip(errors, informations, strict=True):
+        values, vectors = np.linalg.eigh(information)
+        z_eig = vectors.T @ xi * np.sqrt(np.clip(values, 0.0, None))
+        z.append((z_eig, float(xi @ information @ xi)))
     if z:
         rms = np.sqrt(np.mean([zz[0] ** 2 for zz in z], axis=0))
         print(

@@ -21,21 +21,19 @@ under-confident shows.
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
 
 import numpy as np
 from numpy.typing import NDArray
 
 from pipeslam.config import load_config
-from pipeslam.estimation.deadreckoning import DeadReckoning
 from pipeslam.frontend.lidar import LidarFrontend
-from pipeslam.geometry import invert, so3_log
 from pipeslam.sim import load_scenario, simulate_mission
-from pipeslam.types import EncoderSample, ImuSample, LidarScan, Role
+from pipeslam.sim.replay import registration_errors, replay_sensors
+from pipeslam.types import LidarScan
 
 
-def registration_errors(
+def mission_registration_errors(
     scenario: str,
     seed: int,
     *,
@@ -46,32 +44,12 @@ def registration_errors(
     """Errors ``ξ`` (K, 6), informations (K, 6, 6) and truth-relative translations (K, 3) of one mission's registrations."""
     sim = simulate_mission(load_scenario(scenario, sim_sets or []), seed=seed)
     config = load_config(overrides=sets or [], base=sim.mission_config)
-    dead_reckoning = DeadReckoning(config.imu.extrinsic.T_base_sensor)
-    scans = []
-    for msg in sim.messages():
-        if msg.role == Role.LIDAR and isinstance(msg.record, LidarScan):
-            scans.append(msg.record)
-        elif isinstance(msg.record, ImuSample):
-            dead_reckoning.add_imu(msg.record)
-        elif isinstance(msg.record, EncoderSample):
-            dead_reckoning.add_encoder(msg.record)
-    dead_reckoning.finish_imu()
+    records, dead_reckoning = replay_sensors(sim, config)
+    scans = [r for r in records if isinstance(r, LidarScan)]
     poses_at = dead_reckoning.poses_at if prediction == "dead-reckoning" else sim.truth_pose
     frontend = LidarFrontend(config)
     keyframes = [kf for s in scans if (kf := frontend.add_scan(s, poses_at)) is not None]
-    errors, informations, steps = [], [], []
-    for prev, kf in itertools.pairwise(keyframes):
-        if kf.registration is None:
-            continue
-        T_true = (
-            invert(sim.truth_pose(np.array([prev.t_ns]))[0])
-            @ sim.truth_pose(np.array([kf.t_ns]))[0]
-        )
-        err = invert(T_true) @ kf.registration.T_target_source
-        errors.append(np.concatenate([so3_log(err[:3, :3]), err[:3, 3]]))
-        informations.append(kf.registration.information)
-        steps.append(T_true[:3, 3])
-    return np.array(errors), np.array(informations), np.array(steps)
+    return registration_errors(keyframes, sim.truth_pose)
 
 
 def summary(errors: NDArray[np.float64], informations: NDArray[np.float64]) -> dict[str, object]:
@@ -104,7 +82,7 @@ def main() -> None:
     args = parser.parse_args()
     all_e, all_i = [], []
     for seed in args.seeds:
-        e, info, _ = registration_errors(
+        e, info, _ = mission_registration_errors(
             args.scenario, seed, prediction=args.prediction, sets=args.set, sim_sets=args.sim_set
         )
         all_e.append(e)

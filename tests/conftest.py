@@ -21,19 +21,6 @@ def replay_sensors():
     """A function ``(simulation, config) -> (scan records, DeadReckoning)``: a simulated
     mission's LiDAR scans / ring frames in time order, and the dead reckoning its own
     encoder and IMU give (the inputs ``pipeslam run --method`` hands a baseline)."""
-    from pipeslam.estimation.deadreckoning import DeadReckoning
-    from pipeslam.types import EncoderSample, ImuSample, Role
+    from pipeslam.sim.replay import replay_sensors
 
-    def replay(sim, config):
-        records, dead_reckoning = [], DeadReckoning(config.imu.extrinsic.T_base_sensor)
-        for msg in sim.messages():
-            if msg.role in (Role.RING, Role.LIDAR):
-                records.append(msg.record)
-            elif isinstance(msg.record, ImuSample):
-                dead_reckoning.add_imu(msg.record)
-            elif isinstance(msg.record, EncoderSample):
-                dead_reckoning.add_encoder(msg.record)
-        dead_reckoning.finish_imu()
-        return records, dead_reckoning
-
-    return replay
+    return replay_sensors

@@ -9,14 +9,12 @@ strong), with the true motion as prediction about 2.
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 
 from pipeslam.config import load_config
 from pipeslam.frontend.lidar import LidarFrontend
-from pipeslam.geometry import invert, so3_log
 from pipeslam.sim import load_scenario, simulate_mission
+from pipeslam.sim.replay import registration_errors
 from pipeslam.types import LidarScan
 
 
@@ -29,15 +27,11 @@ def test_registration_errors_match_the_information_on_a_short_lab_mission(replay
     keyframes = [
         kf for s in scans if (kf := frontend.add_scan(s, dead_reckoning.poses_at)) is not None
     ]
-    z2 = []
-    for prev, kf in itertools.pairwise(keyframes):
-        assert kf.registration is not None
-        truth = sim.truth_pose(np.array([prev.t_ns, kf.t_ns]))
-        err = invert(invert(truth[0]) @ truth[1]) @ kf.registration.T_target_source
-        xi = np.concatenate([so3_log(err[:3, :3]), err[:3, 3]])
-        values, vectors = np.linalg.eigh(kf.registration.information)
-        z2.append((vectors.T @ xi) ** 2 * values)  # squared error in claimed sigmas, weakest first
-    z2 = np.array(z2)
+    assert all(kf.registration is not None for kf in keyframes[1:])
+    errors, informations, _ = registration_errors(keyframes, sim.truth_pose)
+    values, vectors = np.linalg.eigh(informations)
+    # squared error in claimed sigmas along each pair's eigen-directions, weakest first
+    z2 = np.einsum("kij,ki->kj", vectors, errors) ** 2 * values
     assert len(z2) >= 6
     # the pipe's slide and roll hold almost nothing; the four observed directions, each 1 if honest
     # (chi-square over 4 x >= 6 terms; the information without the prediction's error gave ~100)

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from pipeslam.errors import InputError
+from pipeslam.io.csv_columns import read_csv_columns
 from pipeslam.io.tum import read_tum
 from pipeslam.types import Trajectory
 
@@ -142,16 +143,7 @@ def read_profile(path: Path) -> dict[str, np.ndarray] | None:
     path = Path(path)
     if not path.is_file():
         return None
-    try:
-        with open(path) as fh:
-            names = fh.readline().strip().split(",")
-        data = np.genfromtxt(path, delimiter=",", skip_header=1, dtype=float, ndmin=2)
-    except (OSError, ValueError) as err:
-        raise InputError(f"{path}: not a readable CSV ({err})") from err
-    if data.size and data.shape[1] != len(names):
-        raise InputError(f"{path}: {data.shape[1]} columns, header names {len(names)}")
-    data = data.reshape(-1, len(names))
-    columns = {name: data[:, i] for i, name in enumerate(names)}
+    columns = read_csv_columns(path)
     for name in ("chainage_m", "ovality"):
         if name not in columns:
             raise InputError(f"{path}: no column '{name}'")

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from pipeslam.errors import InputError
+from pipeslam.io.csv_columns import read_csv_columns
 
 __all__ = ["RUN_FILES", "RunFiles", "load_run"]
 
@@ -36,17 +37,6 @@ class RunFiles:
     config_text: str
 
 
-def _read_csv(path: Path) -> dict[str, np.ndarray]:
-    try:
-        with open(path) as fh:
-            names = fh.readline().strip().split(",")
-        data = np.genfromtxt(path, delimiter=",", skip_header=1, dtype=float, ndmin=2)
-    except (OSError, ValueError) as err:
-        raise InputError(f"{path}: cannot read ({err})") from err
-    data = data.reshape(-1, len(names))
-    return {name: data[:, i] for i, name in enumerate(names)}
-
-
 def _read_npz(path: Path) -> dict[str, np.ndarray]:
     try:
         with np.load(path) as z:
@@ -70,8 +60,8 @@ def load_run(run_dir: Path | str) -> RunFiles:
     return RunFiles(
         run_dir=run,
         report=report,
-        profile=_read_csv(run / "profile.csv"),
-        centerline=_read_csv(run / "centerline.csv"),
+        profile=read_csv_columns(run / "profile.csv"),
+        centerline=read_csv_columns(run / "centerline.csv"),
         keyframes=_read_npz(run / "keyframes.npz"),
         wall=_read_npz(run / "wall.npz"),
         config_text=(run / "config.yaml").read_text(),

@@ -40,7 +40,7 @@ from pipeslam.frontend.lidar import LidarFrontend
 from pipeslam.frontend.lidar_preprocess import statistical_outlier_mask
 from pipeslam.frontend.local_map import LocalMap
 from pipeslam.sim import load_scenario, simulate_mission
-from pipeslam.sim.replay import registration_errors
+from pipeslam.sim.replay import errors_in_claimed_sigmas, registration_errors
 from pipeslam.types import LidarScan, Role
 
 
@@ -144,18 +144,14 @@ def main() -> None:
 
     # consistency of the registration information against the true relative poses
     errors, informations, _ = registration_errors(keyframes, sim.truth_pose)
-    z = []
-    for xi, information in zip(errors, informations, strict=True):
-        values, vectors = np.linalg.eigh(information)
-        z_eig = vectors.T @ xi * np.sqrt(np.clip(values, 0.0, None))
-        z.append((z_eig, float(xi @ information @ xi)))
-    if z:
-        rms = np.sqrt(np.mean([zz[0] ** 2 for zz in z], axis=0))
+    if len(errors):
+        rms = np.sqrt(np.mean(errors_in_claimed_sigmas(errors, informations) ** 2, axis=0))
+        nees = np.einsum("ki,kij,kj->k", errors, informations, errors)
         print(
             f"  registration error / claimed sigma along the information's eigen-directions, "
-            f"weakest to strongest, rms over {len(z)} pairs: {np.round(rms, 1)}"
+            f"weakest to strongest, rms over {len(errors)} pairs: {np.round(rms, 1)}"
         )
-        print(f"  NEES mean {np.mean([zz[1] for zz in z]):.1f} (6 if the information were right)")
+        print(f"  NEES mean {np.mean(nees):.1f} (6 if the information were right)")
 
     ours, theirs = np.zeros(2), np.zeros(2)
     for s in scans[:20]:

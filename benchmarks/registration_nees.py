@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from pipeslam.config import load_config
 from pipeslam.frontend.lidar import LidarFrontend
 from pipeslam.sim import load_scenario, simulate_mission
-from pipeslam.sim.replay import registration_errors, replay_sensors
+from pipeslam.sim.replay import errors_in_claimed_sigmas, registration_errors, replay_sensors
 from pipeslam.types import LidarScan
 
 
@@ -57,10 +57,7 @@ def summary(errors: NDArray[np.float64], informations: NDArray[np.float64]) -> d
     and the mean squared one over the four strongest (a straight pipe's two weakest, the slide and
     the roll, hold next to nothing and add next to nothing to the NEES)."""
     nees = np.einsum("ki,kij,kj->k", errors, informations, errors)
-    z = []
-    for xi, info in zip(errors, informations, strict=True):
-        values, vectors = np.linalg.eigh(info)
-        z.append(vectors.T @ xi * np.sqrt(np.clip(values, 0.0, None)))
+    z = errors_in_claimed_sigmas(errors, informations)
     return {
         "pairs": len(nees),
         "nees6_mean": float(np.mean(nees) / 6.0),

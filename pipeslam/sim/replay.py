@@ -3,7 +3,8 @@
 Benchmarks and tests that drive one stage by hand (a front end, a baseline)
 need the mission's scans in time order and the dead reckoning its own encoder
 and IMU give; :func:`replay_sensors` builds both.  :func:`registration_errors`
-scores every keyframe-to-keyframe registration against the true motion.
+scores every keyframe-to-keyframe registration against the true motion, and
+:func:`errors_in_claimed_sigmas` expresses those errors in the sigmas the information claims.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from pipeslam.geometry import invert, so3_log
 from pipeslam.sim.mission import SimulatedMission
 from pipeslam.types import EncoderSample, ImuSample, LidarScan, RingFrame
 
-__all__ = ["registration_errors", "replay_sensors"]
+__all__ = ["errors_in_claimed_sigmas", "registration_errors", "replay_sensors"]
 
 PoseFunction = Callable[[NDArray[np.int64]], NDArray[np.float64]]
 
@@ -73,3 +74,16 @@ def registration_errors(
         np.array(informations).reshape(-1, 6, 6),
         np.array(steps).reshape(-1, 3),
     )
+
+
+def errors_in_claimed_sigmas(
+    errors: NDArray[np.float64], informations: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Errors ``ξ`` (K, 6) along each information ``Λ`` (K, 6, 6)'s eigen-directions, in its claimed sigmas.
+
+    With ``Λ = V diag(λ) Vᵀ`` (λ ascending: weakest direction first),
+    ``z = diag(√λ) Vᵀ ξ`` (K, 6); ``Σ z² = ξᵀ Λ ξ`` is the NEES, and each
+    ``z`` has unit variance where the information is honest.
+    """
+    values, vectors = np.linalg.eigh(informations)
+    return np.einsum("kij,ki->kj", vectors, errors) * np.sqrt(np.clip(values, 0.0, None))

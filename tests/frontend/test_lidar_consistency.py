@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 import pytest
 from test_lidar_frontend import _config
 from test_lidar_synth import pose_fn, simulate_scans, straight_pipe
 
 from pipeslam.frontend.lidar import LidarFrontend
-from pipeslam.geometry import invert, so3_log
+from pipeslam.sim.replay import registration_errors
 
 RADIUS = 0.3
 SPEED = 0.1  # m/s: 1 cm per 10 Hz frame
@@ -48,12 +46,9 @@ def _nees(world, seeds, range_sigma):
 
         frontend = LidarFrontend(_config(["frontend.lidar.keyframe_distance_m=0.05", *PREDICTION_MODEL]))
         keyframes = [kf for s in scans if (kf := frontend.add_scan(s, predicted)) is not None]
-        for prev, kf in itertools.pairwise(keyframes):
-            assert kf.registration is not None
-            T_true = invert(truth(np.array([prev.t_ns]))[0]) @ truth(np.array([kf.t_ns]))[0]
-            err = invert(T_true) @ kf.registration.T_target_source
-            xi = np.concatenate([so3_log(err[:3, :3]), err[:3, 3]])
-            nees.append(float(xi @ kf.registration.information @ xi))
+        assert all(kf.registration is not None for kf in keyframes[1:])
+        errors, informations, _ = registration_errors(keyframes, truth)
+        nees.extend(np.einsum("ki,kij,kj->k", errors, informations, errors).tolist())
     return np.array(nees)
 
 

@@ -9,12 +9,10 @@ strong), with the true motion as prediction about 2.
 
 from __future__ import annotations
 
-import numpy as np
-
 from pipeslam.config import load_config
 from pipeslam.frontend.lidar import LidarFrontend
 from pipeslam.sim import load_scenario, simulate_mission
-from pipeslam.sim.replay import registration_errors
+from pipeslam.sim.replay import errors_in_claimed_sigmas, registration_errors
 from pipeslam.types import LidarScan
 
 
@@ -29,9 +27,8 @@ def test_registration_errors_match_the_information_on_a_short_lab_mission(replay
     ]
     assert all(kf.registration is not None for kf in keyframes[1:])
     errors, informations, _ = registration_errors(keyframes, sim.truth_pose)
-    values, vectors = np.linalg.eigh(informations)
     # squared error in claimed sigmas along each pair's eigen-directions, weakest first
-    z2 = np.einsum("kij,ki->kj", vectors, errors) ** 2 * values
+    z2 = errors_in_claimed_sigmas(errors, informations) ** 2
     assert len(z2) >= 6
     # the pipe's slide and roll hold almost nothing; the four observed directions, each 1 if honest
     # (chi-square over 4 x >= 6 terms; the information without the prediction's error gave ~100)

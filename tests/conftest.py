@@ -5,12 +5,14 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from shared_paths import REAL_DATA
 
 
 @pytest.fixture(scope="session")
 def shared_data() -> Path:
-    """``<repo>/../shared/data/real``: real recordings by others, read in place (skip if absent)."""
-    path = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real"
+    """``shared/data/real`` beside the repository (see ``shared_paths``): real recordings by
+    others, read in place (skip if absent)."""
+    path = REAL_DATA
     if not path.is_dir():
         pytest.skip(f"real recordings not found at {path}")
     return path

@@ -3,17 +3,17 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import open3d as o3d
 import pytest
+from shared_paths import REAL_DATA
 
 from pipeslam.cli.app import main
 from pipeslam.cylinder import axis_frame, cylinder_residuals
 from pipeslam.io.clouds import read_cloud
 
-REAL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real" / "pcl"
+REAL = REAL_DATA / "pcl"
 MUG = REAL / "table_scene_mug_stereo_textured.pcd"
 LAMPPOST = REAL / "lamppost.pcd"
 # PCL's cylinder-segmentation tutorial on the mug file (the shared data README)

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import open3d as o3d
 import pytest
+from shared_paths import REAL_DATA
 from test_lidar_synth import T_BASE_LIDAR, bend_pipe, pose_fn, simulate_scans, straight_pipe
 
 from pipeslam.errors import EstimationError, InputError
@@ -15,7 +14,7 @@ from pipeslam.frontend.lidar_preprocess import range_mask, voxel_downsample
 from pipeslam.frontend.registration import LocalMap, register, register_coarse_to_fine
 from pipeslam.geometry import invert, make_transform, matrix_from_rpy, so3_log, transform_points
 
-SMALL_GICP = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real" / "small_gicp"
+SMALL_GICP = REAL_DATA / "small_gicp"
 
 
 def _angle_deg(R):

@@ -2,17 +2,16 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import laspy
 import numpy as np
 import open3d as o3d
 import pytest
+from shared_paths import REAL_DATA
 
 from pipeslam.errors import InputError
 from pipeslam.io.clouds import load_cloud, read_cloud
 
-MUG = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real" / "pcl" / "table_scene_mug_stereo_textured.pcd"
+MUG = REAL_DATA / "pcl" / "table_scene_mug_stereo_textured.pcd"
 
 
 @pytest.fixture

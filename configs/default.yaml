@@ -72,7 +72,8 @@ estimator:
   joint_sigma_deflection_deg: 5.0
   joint_sigma_offset_m: 0.005
   map_voxel_m: 0.005
-  pipe_end: false
+  pipe_end: true
+  pipe_end_band_rel: 0.2
   pipe_end_tail_points: 8
   pipe_end_sectors: 12
   pipe_end_min_sectors: 8

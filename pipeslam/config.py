@@ -281,7 +281,10 @@ class EstimatorConfig(_Section):
     joint_sigma_offset_m: float = Field(0.005, gt=0.0)
     map_voxel_m: float = Field(0.005, gt=0.0, description="voxel of the fused map")
     pipe_end: bool = Field(
-        False, description="LiDAR: where the wall ends (an open end's rim), a landmark along the axis (off: biased by mm at range)"
+        True, description="LiDAR: where the wall ends (an open end's rim), a landmark along the axis, from the raw wall points"
+    )
+    pipe_end_band_rel: float = Field(
+        0.2, gt=0.0, description="raw points within this share of the radius of the fitted wall measure the rim"
     )
     pipe_end_tail_points: int = Field(8, ge=2, description="a clock sector's last wall points whose spacing sets its gap")
     pipe_end_sectors: int = Field(12, ge=4, description="clock sectors about the axis whose rims are compared")

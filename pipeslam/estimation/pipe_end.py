@@ -21,6 +21,15 @@ Its σ is the sectors' spread ``1.25·std(ŝ)/√n`` (a median's; a rim not cut
 square, or a stop that is not a rim, shows as a large spread), floored at
 ``sigma_floor_m``.  The measurement is the axis
 point ``q = p₀ + ŝ d`` in the base frame (:mod:`pipeslam.factors.pipe_end`).
+
+The wall points are the keyframe's deskewed points before voxelising
+(:func:`rim_wall_points`), not its voxel centroids: a centroid sits inside its
+voxel by however many points the rim left in it, which is no gap statistic.
+Measured against ``truth.tum`` on ``lab`` seeds 50 and 51 (14 keyframes each,
+rim 0.7–2.2 m ahead): with 1 cm centroids the rim's error about its mean had
+a spread of 1.5 and 2.0 mm and drifted with range by −1.9 and −4.4 mm per m
+(a scale error of 0.2–0.4 %, as large as the encoder's), with the raw points
+0.6 and 0.8 mm and −0.8 and −1.2 mm per m.
 """
 
 from __future__ import annotations
@@ -32,7 +41,7 @@ from numpy.typing import NDArray
 
 from pipeslam.errors import InputError
 
-__all__ = ["RimMeasurement", "rim_measurement"]
+__all__ = ["RimMeasurement", "rim_measurement", "rim_wall_points"]
 
 FloatArray = NDArray[np.float64]
 
@@ -45,6 +54,39 @@ class RimMeasurement:
     direction_base: FloatArray
     sigma_axial_m: float
     n_sectors: int
+
+
+def rim_wall_points(
+    raw_base: FloatArray,
+    wall_base: FloatArray,
+    point_base: FloatArray,
+    direction_base: FloatArray,
+    radius_m: float,
+    *,
+    band_m: float,
+    reach_m: float,
+) -> FloatArray:
+    """The raw points of the wall the keyframe's fit labelled, for :func:`rim_measurement`.
+
+    A raw point (base frame, (M, 3)) is on the wall when its distance from
+    the fitted axis is within ``band_m`` of ``radius_m`` and its axial
+    coordinate ``s = d·(x − p₀)`` is at most ``reach_m`` beyond the last
+    labelled wall point's (``wall_base`` (N, 3), e.g. voxel centroids of
+    ``reach_m`` size): what lies farther (an end wall behind the rim, the
+    pipe beyond a joint's turn) was not labelled wall and stays out.
+    """
+    raw = np.asarray(raw_base, dtype=float)
+    wall = np.asarray(wall_base, dtype=float)
+    if raw.ndim != 2 or raw.shape[1] != 3 or wall.ndim != 2 or wall.shape[1] != 3 or len(wall) == 0:
+        raise InputError(f"rim_wall_points needs (M, 3) and non-empty (N, 3) points, got {raw.shape}, {wall.shape}")
+    p0 = np.asarray(point_base, dtype=float)
+    d = np.asarray(direction_base, dtype=float)
+    d = d / np.linalg.norm(d)
+    rel = raw - p0
+    s = rel @ d
+    radial = np.linalg.norm(rel - s[:, None] * d, axis=1)
+    last = float(((wall - p0) @ d).max())
+    return raw[(np.abs(radial - radius_m) <= band_m) & (s <= last + reach_m)]
 
 
 def rim_measurement(

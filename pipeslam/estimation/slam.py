@@ -47,7 +47,7 @@ from pipeslam.estimation.axial_links import keyframe_profile, make_axial_linker
 from pipeslam.estimation.deadreckoning import DeadReckoning
 from pipeslam.estimation.lidar_icp import IcpCheck
 from pipeslam.estimation.pieces import Piece, PieceTracker
-from pipeslam.estimation.pipe_end import RimMeasurement, rim_measurement
+from pipeslam.estimation.pipe_end import RimMeasurement, rim_measurement, rim_wall_points
 from pipeslam.estimation.ring_keyframes import build_ring_keyframe, start_fit
 from pipeslam.estimation.smoother import make_smoother
 from pipeslam.factors.axis_line import (
@@ -229,8 +229,12 @@ class PipeSlam:
         rim = None
         if self._est.pipe_end and kf.fit is not None and kf.fit.shape == "end":
             est = self._est
+            rim_points = wall if kf.points_raw_base is None else rim_wall_points(
+                kf.points_raw_base, wall, kf.fit.point_base, kf.fit.direction_base, kf.fit.radius_m,
+                band_m=est.pipe_end_band_rel * kf.fit.radius_m, reach_m=self.config.frontend.lidar.voxel_m,
+            )
             rim = rim_measurement(
-                wall, kf.fit.point_base, kf.fit.direction_base, tail_points=est.pipe_end_tail_points,
+                rim_points, kf.fit.point_base, kf.fit.direction_base, tail_points=est.pipe_end_tail_points,
                 n_sectors=est.pipe_end_sectors, min_sectors=est.pipe_end_min_sectors,
                 min_points=est.pipe_end_min_points, sigma_floor_m=est.pipe_end_sigma_floor_m,
             )

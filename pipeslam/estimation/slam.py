@@ -44,6 +44,7 @@ from pipeslam.config import PipeslamConfig
 from pipeslam.cylinder import CylinderFit, axis_frame, fit_cylinder
 from pipeslam.errors import EstimationError, PipeslamError
 from pipeslam.estimation.axial_links import keyframe_profile, make_axial_linker
+from pipeslam.estimation.axis_window import straight_window
 from pipeslam.estimation.deadreckoning import DeadReckoning
 from pipeslam.estimation.lidar_icp import IcpCheck
 from pipeslam.estimation.pieces import Piece, PieceTracker
@@ -224,8 +225,10 @@ class PipeSlam:
         wall = kf.points_base[kf.wall_mask]
         sigma = kf.point_sigma_m[kf.wall_mask]
         map_points = voxel_downsample(kf.points_base, self._est.map_voxel_m)
-        lo, hi = self._est.axis_window_m
-        window = (wall[:, 0] >= lo) & (wall[:, 0] <= hi)
+        window = straight_window(  # cut short where the wall bends inside it (a deflected joint ahead)
+            wall, sigma, self._est.axis_window_m, min_points=self.config.frontend.lidar.fit_min_points,
+            floor_rad=np.radians(self._est.axis_sigma_floor_deg), init=self._last_fit,
+        )
         rim = None
         if self._est.pipe_end and kf.fit is not None and kf.fit.shape == "end":
             est = self._est

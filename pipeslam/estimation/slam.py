@@ -15,7 +15,9 @@ the smoother differs, :mod:`pipeslam.estimation.smoother`):
    information, checked against the encoder along the axis and, where the
    axis is fitted, kept only along the axis (marginal information)
    (:mod:`pipeslam.estimation.lidar_icp`);
-5. the keyframe's local cylinder fit ties the pose to the current pipe piece's
+5. the keyframe's local cylinder fit (over ``estimator.axis_window_m`` ahead,
+   cut to its near half where the wall bends inside it,
+   :mod:`pipeslam.estimation.axis_window`) ties the pose to the current pipe piece's
    axis frame ``A(j)`` (exact axis-line factor, :mod:`pipeslam.factors.axis_line`,
    with the fit's own 4×4 covariance plus the keyframe's frame misregistration)
    and a prior on its radius ``R(j)``; a new piece starts when two consecutive

@@ -39,7 +39,7 @@ from scipy.ndimage import median_filter
 from scipy.signal import savgol_filter
 from scipy.spatial import cKDTree
 
-from pipeslam.analysis.harmonics import fit_harmonics, group_median
+from pipeslam.analysis.harmonics import fit_harmonics, group_median, group_order
 from pipeslam.errors import EstimationError, InputError
 
 __all__ = ["Centerline", "WallCoordinates", "build_centerline", "project_points"]
@@ -163,12 +163,13 @@ def _partial_centres(
     fit &= np.isfinite(radius_m)
     c = np.zeros((n_slices, 2))
     w = np.ones(len(j))
+    order = group_order(j, n_slices)  # the same slices every round
     for it in range(iterations):
         v = q - c[j]
         dist = np.maximum(np.linalg.norm(v, axis=1), 1e-9)
         e = dist - np.nan_to_num(radius_m)[j]
         if it > 0:
-            scale = 1.4826 * group_median(np.abs(e), j, n_slices)
+            scale = 1.4826 * group_median(np.abs(e), j, n_slices, order)
             u = e / (4.685 * np.maximum(np.nan_to_num(scale), 1e-6)[j])
             w = np.where(np.abs(u) < 1.0, (1.0 - u**2) ** 2, 0.0)
         g = -v / dist[:, None]  # ∂e/∂c
@@ -274,22 +275,19 @@ def build_centerline(
             )
             radius = np.full(n_slices, np.nan)
         else:
+            theta = np.radians(wc.clock_deg)
             fit = fit_harmonics(
-                idx,
-                n_slices,
-                np.radians(wc.clock_deg),
-                wc.rho_m,
-                order=2,
-                min_points=min_points,
-                mask=use,
+                idx, n_slices, theta, wc.rho_m, order=2, min_points=min_points, mask=use
             )
             offset, radius = fit.coeffs[:, 1:3].copy(), fit.coeffs[:, 0].copy()
             full = np.isfinite(radius)
-            # partly seen slices: a circle of the neighbouring full slices' radius
+            # partly seen slices: a circle of the neighbouring full slices' radius (each slice
+            # is fitted on its own points alone, so only the other slices' points are passed)
             if np.count_nonzero(full) >= 2 and not full.all():
                 r_near = np.interp(s_mid, s_mid[full], radius[full])
+                sel = np.flatnonzero(use & ~full[idx])
                 partial = _partial_centres(
-                    idx, n_slices, np.radians(wc.clock_deg), wc.rho_m, use, r_near, min_points
+                    idx[sel], n_slices, theta[sel], wc.rho_m[sel], use[sel], r_near, min_points
                 )
                 fill = ~full & np.isfinite(partial[:, 0])
                 offset[fill], radius[fill] = partial[fill], r_near[fill]

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["HarmonicFit", "design_matrix", "evaluate", "fit_harmonics", "group_median"]
+__all__ = ["HarmonicFit", "design_matrix", "evaluate", "fit_harmonics", "group_median", "group_order"]
 
 FloatArray = NDArray[np.floating[Any]]
 IntArray = NDArray[np.int64]
@@ -65,13 +65,19 @@ def evaluate(coeffs: FloatArray, theta_rad: FloatArray) -> FloatArray:
     return np.einsum("ij,ij->i", design_matrix(theta_rad, order), coeffs)
 
 
-def _group_order(groups: IntArray, n_groups: int) -> IntArray:
-    """Indices that sort ``groups`` (N,) by group id, each group's points in their original order."""
+def group_order(groups: IntArray, n_groups: int) -> IntArray:
+    """Indices that sort ``groups`` (N,) by group id, each group's points in their original order.
+
+    Passed to :func:`group_median` as ``order``, it spares the sort when the
+    same groups are medianed again (the rounds of a robust fit).
+    """
     small = groups.astype(np.int16) if n_groups <= np.iinfo(np.int16).max else groups
     return np.argsort(small, kind="stable")  # a radix sort for 16-bit ids
 
 
-def group_median(values: FloatArray, groups: IntArray, n_groups: int) -> FloatArray:
+def group_median(
+    values: FloatArray, groups: IntArray, n_groups: int, order: IntArray | None = None
+) -> FloatArray:
     """Median of ``values`` (N,) within each group id of ``groups`` (N,) in [0, n_groups); NaN if empty.
 
     Few large groups (a mean of at least ``_SELECT_MIN_MEAN`` values each,
@@ -79,6 +85,7 @@ def group_median(values: FloatArray, groups: IntArray, n_groups: int) -> FloatAr
     radix sort) and each group's two middle order statistics are selected
     (``np.partition``, linear time).  Many small groups (grid cells): one sort
     by (group, value).  Both give the same order statistics, so the same medians.
+    ``order``, if given, is :func:`group_order` of ``groups`` (used by the first way only).
     """
     out = np.full(n_groups, np.nan)
     if values.size == 0:
@@ -88,7 +95,7 @@ def group_median(values: FloatArray, groups: IntArray, n_groups: int) -> FloatAr
     starts = np.cumsum(counts) - counts
     has = counts > 0
     if np.count_nonzero(has) * _SELECT_MIN_MEAN <= n:
-        v = values[_group_order(groups, n_groups)]
+        v = values[group_order(groups, n_groups) if order is None else order]
         for g in np.flatnonzero(has):
             c, s0 = int(counts[g]), int(starts[g])
             lo, hi = (c - 1) // 2, c // 2
@@ -162,14 +169,19 @@ def fit_harmonics(
     # the per-point products of the normal equations, one contiguous row per term:
     # Aᵢ·Aⱼ (upper triangle) then Aᵢ·ρ; each round only reweights them
     # in slice order, so that each slice's sums are one contiguous np.add.reduceat segment
-    slice_order = _group_order(idx, n_slices)
+    slice_order = group_order(idx, n_slices)
     per_slice = np.bincount(idx, minlength=n_slices)
     seen = per_slice > 0
     starts = (np.cumsum(per_slice) - per_slice)[seen]
     A_sorted = A[slice_order].T.copy()  # (2K+1, N), one contiguous row per column of A
-    terms = np.concatenate([A_sorted[iu] * A_sorted[ju], A_sorted * np.nan_to_num(rho_m)[slice_order]])
-    weighted = np.empty_like(terms)
     n_tri = len(iu)
+    terms = np.empty((n_tri + n_par, len(idx)))  # filled row by row: no temporaries of this size
+    for row, (i, j) in enumerate(zip(iu, ju, strict=True)):
+        np.multiply(A_sorted[i], A_sorted[j], out=terms[row])
+    np.multiply(A_sorted, np.nan_to_num(rho_m)[slice_order], out=terms[n_tri:])
+    del A_sorted
+    weighted = np.empty_like(terms)
+    valid_order = group_order(idx[valid], n_slices)  # the median's groups are the same every round
     for it in range(iterations + 1):
         N = np.zeros((n_slices, n_par, n_par))
         sums = np.zeros((n_slices, len(terms)))
@@ -186,7 +198,7 @@ def fit_harmonics(
             coeffs[ok] = np.linalg.solve(N[ok], b[ok][..., None])[..., 0]
         resid = rho_m - np.einsum("ij,ij->i", A, np.nan_to_num(coeffs)[idx])
         resid = np.where(valid & ok[idx], resid, np.nan)
-        scale = _MAD * group_median(np.abs(resid[valid]), idx[valid], n_slices)
+        scale = _MAD * group_median(np.abs(resid[valid]), idx[valid], n_slices, valid_order)
         if it == iterations:
             w_sum = np.bincount(idx, weights=w, minlength=n_slices)
             r2 = np.bincount(idx, weights=w * np.nan_to_num(resid) ** 2, minlength=n_slices)

@@ -8,7 +8,8 @@ time and peak resident memory (``ru_maxrss``) are its own, and is scored with
 own time (reading and estimating: what a robot would run), and the
 **real-time factor is mission duration / estimate s**; "run s" adds the
 analysis, the map files and report.html (the whole ``run_mission``, in the
-child after its imports), and the **whole-run real-time factors** are the
+child after its imports: the interpreter's start and pipeslam's imports are
+paid once per process and not counted), and the **whole-run real-time factors** are the
 mission duration over that wall time and over its CPU time (``time.process_time``
 of the child: steadier than wall time on a shared machine).
 
@@ -307,7 +308,9 @@ def format_markdown(rows: list[BenchRow], command: str) -> str:
         f"at the end; generated {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.",
         "",
         "Real-time factor = mission duration / estimate s (the estimator's own time, reading included); "
-        "whole run = mission duration / run s (estimate, analysis, output files) and / run CPU s.",
+        "whole run = mission duration / run s (estimate, analysis, output files) and / run CPU s, "
+        "each method timed in its own process after its imports (interpreter start and imports, "
+        "paid once per process, are not counted).",
         "",
         *_table(rows, "seed"),
     ]

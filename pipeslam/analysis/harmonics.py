@@ -22,7 +22,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["HarmonicFit", "design_matrix", "evaluate", "fit_harmonics", "group_median", "group_order"]
+__all__ = [
+    "HarmonicFit",
+    "design_matrix",
+    "evaluate",
+    "fit_harmonics",
+    "group_median",
+    "group_order",
+]
 
 FloatArray = NDArray[np.floating[Any]]
 IntArray = NDArray[np.int64]

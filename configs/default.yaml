@@ -66,6 +66,9 @@ estimator:
   keyframe_jitter_m: 0.0003
   axis_max_sigma_deg: 3.0
   axis_max_misfit: 2.5
+  bend_torus: true
+  bend_max_points: 300
+  bend_sigma_scale: 3.0
   piece_max_angle_deg: 0.5
   piece_max_length_m: 5.0
   joint_max_deflection_deg: 10.0

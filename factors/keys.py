@@ -5,14 +5,17 @@
 direction of travel, origin on the axis, roll about x a gauge); ``R(j)`` the
 radius of piece j in metres as a size-1 vector value (``np.array([r])``);
 ``C(0)`` the wheel odometry's calibration ``[scale, yaw, pitch]`` (size-3 vector);
-``E(i)`` the axis point at the rim of pipe end i in the map, metres (size-3 vector).
+``E(i)`` the axis point at the rim of pipe end i in the map, metres (size-3 vector);
+``B(j)`` the ``gtsam.Pose3`` ``T_map_bend`` of bend j (origin at its centre of
+curvature, z normal to the bend plane) and ``Q(j)`` its ``[bend radius, pipe radius]``
+in metres (size-2 vector).
 """
 
 from __future__ import annotations
 
 import gtsam
 
-__all__ = ["A", "C", "E", "R", "X"]
+__all__ = ["A", "B", "C", "E", "Q", "R", "X"]
 
 
 def X(k: int) -> int:
@@ -38,3 +41,13 @@ def C(j: int = 0) -> int:
 def E(i: int) -> int:
     """Key of pipe end i: its axis point at the rim in the map, a 3-vector in metres (``gtsam.symbol('e', i)``)."""
     return int(gtsam.symbol("e", i))
+
+
+def B(j: int) -> int:
+    """Key of bend j's frame ``T_map_bend`` (``gtsam.symbol('b', j)``)."""
+    return int(gtsam.symbol("b", j))
+
+
+def Q(j: int) -> int:
+    """Key of bend j's ``[bend radius, pipe radius]``, a size-2 vector in metres (``gtsam.symbol('q', j)``)."""
+    return int(gtsam.symbol("q", j))

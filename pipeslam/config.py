@@ -272,6 +272,13 @@ class EstimatorConfig(_Section):
     axis_max_misfit: float = Field(
         2.5, gt=0.0, description="no axis factor where the fit's σ0 exceeds this many point sigmas (bends)"
     )
+    bend_torus: bool = Field(
+        True, description="ring: keyframes whose wall misfits a cylinder are fitted by a torus tied to a bend landmark"
+    )
+    bend_max_points: int = Field(300, ge=10, description="ring: wall points of one keyframe in its torus factor")
+    bend_sigma_scale: float = Field(
+        3.0, ge=1.0, description="ring: inflation of the torus factor's point sigmas (max of the point's and the fit's)"
+    )
     piece_max_angle_deg: float = Field(0.5, gt=0.0, description="a new pipe piece when the axis turns more")
     piece_max_length_m: float = Field(5.0, gt=0.0)
     joint_max_deflection_deg: float = Field(

@@ -25,7 +25,11 @@ the smoother differs, :mod:`pipeslam.estimation.smoother`):
    direction sigmas, or the piece grows longer than
    ``estimator.piece_max_length_m``; consecutive pieces are joined by a joint
    factor (origin on the previous axis, small deflection) or, across a bend,
-   by a coplanarity factor.
+   by a coplanarity factor;
+6. ring only: a keyframe whose wall misfits a cylinder (inside a bend) is
+   fitted by a torus and tied to the bend's torus landmark ``B(j)``, ``Q(j)``
+   (:mod:`pipeslam.estimation.bends`); the rings' fixed lever arm ahead of the
+   base makes the bend observe the encoder's scale, which no straight pipe does.
 
 Sensor data waits in a queue until the dead reckoning has reached its time,
 so deskew and keyframe poses never extrapolate.
@@ -47,6 +51,7 @@ from pipeslam.cylinder import CylinderFit, axis_frame, fit_cylinder
 from pipeslam.errors import EstimationError, PipeslamError
 from pipeslam.estimation.axial_links import keyframe_profile, make_axial_linker
 from pipeslam.estimation.axis_window import straight_window
+from pipeslam.estimation.bends import BendTracker
 from pipeslam.estimation.deadreckoning import DeadReckoning
 from pipeslam.estimation.lidar_icp import IcpCheck
 from pipeslam.estimation.pieces import Piece, PieceTracker
@@ -171,6 +176,8 @@ class PipeSlam:
         self._update_seconds: list[float] = []
         self._work_start: float | None = None
         self._axial = make_axial_linker(est) if sensor == "lidar" else None  # long-baseline axial links
+        self._bends: BendTracker | None = None  # ring: torus factors in bends
+        self._last_axis_map: tuple[NDArray[np.float64], NDArray[np.float64], float] | None = None
         if sensor == "lidar":
             from pipeslam.frontend.lidar import LidarFrontend
 
@@ -186,6 +193,9 @@ class PipeSlam:
 
             self._ring = RingFrontend(config)
             self._bucket = _RingBucket()
+            if est.bend_torus:
+                self._bends = BendTracker(est.bend_max_points, est.bend_sigma_scale, est.axis_max_misfit,
+                                           est.keyframe_jitter_m)
         else:
             raise EstimationError(f"unknown sensor {sensor!r}: expected lidar or ring")
 
@@ -436,11 +446,13 @@ class PipeSlam:
         except PipeslamError as err:
             log.debug("keyframe %d: no axis fit (%s)", k, err)
             self._last_fit = None
+            self._add_bend(factors, values, stamps, current, k, T_init, points, sigma, distance)
             return
         misfit = fit.sigma0_m / float(np.median(sigma[fit.inliers]))
         if misfit > self._est.axis_max_misfit:  # not a straight cylinder here (bend, junction, debris)
             log.debug("keyframe %d: no axis factor, misfit %.1f of the point noise", k, misfit)
             self._last_fit = None
+            self._add_bend(factors, values, stamps, current, k, T_init, points, sigma, distance)
             return
         basis, cov = axis_line_measurement(
             fit, points, n_frames, sigma_scale=est_cfg.axis_sigma_scale, floor_direction_rad=np.radians(
@@ -452,6 +464,7 @@ class PipeSlam:
             return
         self._last_fit = fit
         d_base = fit.direction if fit.direction[0] >= 0 else -fit.direction
+        self._last_axis_map = (T_init[:3, :3] @ fit.point + T_init[:3, 3], T_init[:3, :3] @ d_base, fit.radius_m)
         if point_frame is not None and len(np.unique(point_frame)) > 1:  # rings: each frame's centre free
             fit = refit_radius_per_frame(fit, points, sigma, point_frame, self._ring.T_base_ring[:3, 0])
         sig_r = radius_measurement_sigma(fit, points, (cfg or est_cfg).keyframe_distance_m,
@@ -472,6 +485,18 @@ class PipeSlam:
         self._add_line(factors, piece.index, line)
         stamps[A(piece.index)] = distance
         stamps[R(piece.index)] = distance
+
+    def _add_bend(self, factors, values, stamps, current, k, T_init, points, sigma, distance) -> None:
+        """Ring: a keyframe that misfits a cylinder tried as part of a bend (:mod:`pipeslam.estimation.bends`)."""
+        if self._bends is None:
+            return
+        axis = None
+        if self._last_axis_map is not None:
+            p_map, d_map, radius = self._last_axis_map
+            R_t = T_init[:3, :3].T
+            axis = (R_t @ (p_map - T_init[:3, 3]), R_t @ d_map, radius)
+        if self._bends.add(factors, values, stamps, current, k, T_init, points, sigma, distance, axis):
+            log.debug("keyframe %d: torus factor on bend %d", k, self._bends.n_bends - 1)
 
     def _start_piece(self, factors, values, current, cand: _LineFit, T_init) -> Piece:
         """A new piece from a confirmed fit: its axis frame, radius, gauge and continuity factors."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 import gtsam
 import numpy as np
 
-POSE_CHARS = {"x", "a"}
+POSE_CHARS = {"x", "a", "b"}
 
 
 def random_pose(rng: np.random.Generator, rot: float = 0.5, trans: float = 2.0) -> gtsam.Pose3:
@@ -36,7 +36,7 @@ def key_dim(key: int, values: gtsam.Values) -> int:
 def jacobians(factor, values: gtsam.Values, h: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
     """Whitened Jacobian from ``linearize`` and its central difference on the manifold.
 
-    Pose keys (symbols x, a) are perturbed as ``T·Exp(h e_k)``, vector keys additively.
+    Pose keys (symbols x, a, b) are perturbed as ``T·Exp(h e_k)``, vector keys additively.
     Returns (analytic, numeric), each (dim, Σ key dims), columns in ``factor.keys()`` order.
     """
     analytic, _ = factor.linearize(values).jacobian()

@@ -68,6 +68,7 @@ estimator:
   axis_max_misfit: 2.5
   bend_torus: true
   bend_max_points: 300
+  bend_max_misfit: 1.5
   bend_sigma_scale: 3.0
   piece_max_angle_deg: 0.5
   piece_max_length_m: 5.0

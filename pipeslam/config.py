@@ -276,6 +276,9 @@ class EstimatorConfig(_Section):
         True, description="ring: keyframes whose wall misfits a cylinder are fitted by a torus tied to a bend landmark"
     )
     bend_max_points: int = Field(300, ge=10, description="ring: wall points of one keyframe in its torus factor")
+    bend_max_misfit: float = Field(
+        1.5, gt=0.0, description="ring: no torus factor where the torus fit's σ0 exceeds this many point sigmas"
+    )
     bend_sigma_scale: float = Field(
         3.0, ge=1.0, description="ring: inflation of the torus factor's point sigmas (max of the point's and the fit's)"
     )

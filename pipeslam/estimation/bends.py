@@ -6,13 +6,16 @@ An accepted fit adds a torus factor (:mod:`pipeslam.factors.torus`) from the
 keyframe's pose ``X(k)`` to the current bend's ``B(j)``, ``Q(j)``; consecutive
 bend keyframes (at most ``_MAX_GAP`` keyframes apart) share one bend, which
 starts at the first fit (its frame in the map ``T_map_base · T_base_bend``,
-the rotation about its normal fixed by a gauge prior).
+the rotation about its normal fixed by a gauge prior).  A keyframe joining a
+bend is fitted with the bend's radii kept; one that this torus does not
+describe (its ring reaching past the bend's end) adds nothing, and no new
+bend starts within ``_MAX_GAP`` keyframes of the last one.
 
 A point's noise in the fit is ``σ'ᵢ = √(σᵢ² + σ_j²)``: its wall-normal σᵢ and
 the keyframe's frame misregistration σ_j (``estimator.keyframe_jitter_m``,
 vibration the dead reckoning that placed the frames does not see; in a bend it
 is no longer hidden along a straight axis).  A fit is accepted when its robust
-residual scale σ0 is at most ``axis_max_misfit`` times the median σ'ᵢ.  Each
+residual scale σ0 is at most ``bend_max_misfit`` times the median σ'ᵢ.  Each
 keyframe then contributes at most ``bend_max_points`` of its fitted wall
 points (an even subsample of the inliers), each with sigma
 ``bend_sigma_scale · max(σ'ᵢ, σ0)``, so a torus that describes the wall less
@@ -96,8 +99,8 @@ class BendTracker:
             bend = None
         noise = float(np.median(sub_sigma))
         fit = fit_torus(sub, sub_sigma, start=start, axis=axis)
-        if start is not None and (fit is None or fit.sigma0_m > self.max_misfit * noise):
-            bend, fit = None, fit_torus(sub, sub_sigma, axis=axis)  # the bend so far does not describe it
+        # a keyframe near the bend that its torus does not describe sees the bend's end and the
+        # straight beyond it: a fresh torus through both surfaces would be a stretched one
         if fit is None or fit.sigma0_m > self.max_misfit * noise:
             log.debug("keyframe %d: no torus factor (misfit %s of the point noise)", k,
                       "-" if fit is None else f"{fit.sigma0_m / noise:.1f}")

@@ -194,7 +194,7 @@ class PipeSlam:
             self._ring = RingFrontend(config)
             self._bucket = _RingBucket()
             if est.bend_torus:
-                self._bends = BendTracker(est.bend_max_points, est.bend_sigma_scale, est.axis_max_misfit,
+                self._bends = BendTracker(est.bend_max_points, est.bend_sigma_scale, est.bend_max_misfit,
                                            est.keyframe_jitter_m)
         else:
             raise EstimationError(f"unknown sensor {sensor!r}: expected lidar or ring")

@@ -30,8 +30,8 @@ _N_CLOCK = 8
 _N_REFINED = 3  # multi-start: the starts of least robust cost that are optimised
 _RHO_MIN = 1e-12
 _RADIUS_STARTS = (2.0, 4.0, 8.0)
-_MAX_RADIUS_REL = 50.0  # a bend radius beyond this many pipe radii is a straight pipe within a keyframe
-_RADIUS_TOL_REL = 0.05  # a bend keeps the pipe's radius: a fit straying further found another surface
+_MAX_RADIUS_REL = 20.0  # a bend radius beyond this many pipe radii (10 D) is a straight pipe within a keyframe
+_RADIUS_TOL_REL = 0.02  # a bend keeps the pipe's radius: a fit straying further found another surface
 
 
 @dataclass(frozen=True, slots=True)
@@ -105,17 +105,30 @@ def _robust_cost(residuals: FloatArray, scale: float) -> float:
     return float(scale**2 * np.sum(np.sqrt(1.0 + (residuals / scale) ** 2) - 1.0))
 
 
-def _fit_from(points: FloatArray, T_base_bend: FloatArray, c: float, r: float, scale: float) -> tuple[float, TorusFit]:
-    """Robust fit from one start ``(T_base_bend, c, r)``: its soft-L1 cost and the fit."""
+def _fit_from(
+    points: FloatArray, T_base_bend: FloatArray, c: float, r: float, scale: float, *, fixed_radii: bool = False
+) -> tuple[float, TorusFit]:
+    """Robust fit from one start ``(T_base_bend, c, r)``: its soft-L1 cost and the fit.
+
+    ``fixed_radii`` keeps ``c`` and ``r`` and fits only the centre and the normal.
+    """
     n0 = T_base_bend[:3, 2]
     e1, e2 = T_base_bend[:3, 0], T_base_bend[:3, 1]
     x0 = np.r_[T_base_bend[:3, 3], 0.0, 0.0, c, r]
-    sol = least_squares(_residuals, x0, jac=_jacobian, args=(points, n0, e1, e2), loss="soft_l1", f_scale=scale,
-                        max_nfev=200)
-    n = n0 + sol.x[3] * e1 + sol.x[4] * e2
-    res = _residuals(sol.x, points, n0, e1, e2)
+    n_free = 5 if fixed_radii else 7
+
+    def residuals(x: FloatArray) -> FloatArray:
+        return _residuals(np.r_[x, x0[n_free:]], points, n0, e1, e2)
+
+    def jacobian(x: FloatArray) -> FloatArray:
+        return _jacobian(np.r_[x, x0[n_free:]], points, n0, e1, e2)[:, :n_free]
+
+    sol = least_squares(residuals, x0[:n_free], jac=jacobian, loss="soft_l1", f_scale=scale, max_nfev=200)
+    x = np.r_[sol.x, x0[n_free:]]
+    n = n0 + x[3] * e1 + x[4] * e2
+    res = residuals(sol.x)
     sigma0 = float(1.4826 * np.median(np.abs(res - np.median(res))))
-    fit = TorusFit(_frame(sol.x[:3], n), float(sol.x[5]), float(sol.x[6]), sigma0, np.abs(res) <= 3.0 * max(sigma0, 1e-9))
+    fit = TorusFit(_frame(x[:3], n), float(x[5]), float(x[6]), sigma0, np.abs(res) <= 3.0 * max(sigma0, 1e-9))
     return float(sol.cost), fit
 
 
@@ -150,7 +163,9 @@ def fit_torus(
     Parameters
     ----------
     points, sigmas : the keyframe's wall points and their wall-normal sigmas (m).
-    start : ``(T_base_bend, c, r)`` of the bend so far (one start), or None.
+    start : ``(T_base_bend, c, r)`` of the bend so far (one start, its radii kept: a ring
+        reaching past the bend's end onto the straight tangent then misfits instead of
+        stretching ``c``), or None.
     axis : ``(point, direction, radius)`` of the last straight axis in the base frame,
         for the multi-start when there is no ``start`` (base x through the origin
         with the points' median distance from it otherwise).
@@ -172,7 +187,7 @@ def fit_torus(
     best: tuple[float, TorusFit] | None = None
     for T, c in candidates:
         try:
-            cost, fit = _fit_from(pts, T, c, r0, scale)
+            cost, fit = _fit_from(pts, T, c, r0, scale, fixed_radii=start is not None)
         except (ValueError, np.linalg.LinAlgError):
             continue
         if abs(fit.radius_m - r0) > _RADIUS_TOL_REL * r0:

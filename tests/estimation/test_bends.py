@@ -35,7 +35,8 @@ def _track(tracker: BendTracker, rng: np.random.Generator, arcs: list[float]) ->
     for k, u0 in enumerate(arcs):
         T = _pose_on_arc(u0)
         pts = _ring_points(rng, T, u0)
-        factors, values, stamps = gtsam.NonlinearFactorGraph(), gtsam.Values(), {}
+        factors, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+        stamps: dict[int, float] = {}
         added.append(tracker.add(factors, values, stamps, current, k, T, pts, np.full(len(pts), _NOISE),
                                  _C * u0, axis if k == 0 else None))
         values.insert(X(k), gtsam.Pose3(T))

@@ -19,12 +19,11 @@ perturbations ``T·Exp([ω, v])`` are
     ∂e_i/∂φ_b = g_i × q_i,   ∂e_i/∂u_b = −g_i,
     ∂e_i/∂c = −(ρ_i − c)/s_i,   ∂e_i/∂r = −1.
 
-Why it matters: the rings sit a fixed lever arm ahead of the base (the
-extrinsic and the triangulation, not the encoder), so a torus through the
-rings of several keyframes fixes how far the base travelled along the arc
-for the heading change the IMU measured: the encoder's scale, which nothing
-sees in a straight pipe.  The bend frame's rotation about its z axis is a
-gauge (:func:`make_bend_gauge_factor`).
+Why it matters: the torus leaves a pose free to slide along the arc only
+together with its heading (a rotation about the bend's z), so with the
+heading change the IMU measured it fixes how far the base travelled along
+the arc: the encoder's scale, which nothing sees in a straight pipe.  That
+rotation about z is also the bend frame's own gauge (:func:`make_bend_gauge_factor`).
 """
 
 from __future__ import annotations

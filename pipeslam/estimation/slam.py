@@ -28,8 +28,9 @@ the smoother differs, :mod:`pipeslam.estimation.smoother`):
    by a coplanarity factor;
 6. ring only: a keyframe whose wall misfits a cylinder (inside a bend) is
    fitted by a torus and tied to the bend's torus landmark ``B(j)``, ``Q(j)``
-   (:mod:`pipeslam.estimation.bends`); the rings' fixed lever arm ahead of the
-   base makes the bend observe the encoder's scale, which no straight pipe does.
+   (:mod:`pipeslam.estimation.bends`); with the IMU's heading change the torus
+   fixes the arc travelled, so the bend observes the encoder's scale, which no
+   straight pipe does.
 
 Sensor data waits in a queue until the dead reckoning has reached its time,
 so deskew and keyframe poses never extrapolate.

@@ -32,8 +32,10 @@ along the axis (≤ ``joint_max_length_m``) and wide around
 Other outward components are a ``junction`` when at least ``junction_min_width_deg`` wide, at least
 ``junction_min_length_m`` long and ``junction_min_depth_m`` deep or open.
 Depth is the mean of the cell medians over the component's top (smoothed
-value ≥ 95 % of the peak); for a dent the peak of a quadric fitted around its
-deepest point, for a deposit the median along its deepest line.  Position is
+value ≥ 95 % of the peak); for a dent the crest of a quadric fitted to the
+wall points themselves around its deepest point when they are given
+(:func:`pipeslam.analysis.peaks.dome_peak`; cells average the crest away),
+else to the cell medians; for a deposit the median along its deepest line.  Position is
 the peak-weighted centroid (dents, obstacles) or the middle of the extent
 (the rest).  Outward depths are negative.  An inward component whose depth
 estimate falls below ``detect_depth_m``, or that holds too few points to be
@@ -53,10 +55,12 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from pipeslam.analysis.deviation import WallGrid
+from pipeslam.analysis.peaks import dome_peak
 from pipeslam.config import AnalysisConfig
 
 __all__ = [
     "Anomaly",
+    "WallPoints",
     "detect_wall_anomalies",
     "label_wrapped",
     "robust_sigma",
@@ -97,6 +101,15 @@ class Anomaly:
             "end_m": self.end_m,
             **self.details,
         }
+
+
+@dataclass(frozen=True, slots=True)
+class WallPoints:
+    """The map points on the unrolled wall: chainage (m), clock (deg), deviation (m, + inward), (N,) each."""
+
+    chainage_m: FloatArray
+    clock_deg: FloatArray
+    deviation_m: FloatArray
 
 
 def label_wrapped(mask: BoolArray) -> tuple[IntArray, int]:
@@ -210,6 +223,39 @@ def _quadric_peak(
     return float(c[0] + 0.5 * c[1:3] @ xy)
 
 
+def _points_peak(
+    grid: WallGrid,
+    rows: IntArray,
+    cols: IntArray,
+    value: FloatArray,
+    points: WallPoints,
+    cell: IntArray,
+) -> float:
+    """Dent depth (m) from the wall points in the component's cells at or above half its
+    smoothed peak (:func:`~pipeslam.analysis.peaks.dome_peak`); ``cell`` (N,) is each
+    point's flat grid cell (row · C + column). NaN if the dome fit fails."""
+    n_c = grid.deviation_m.shape[1]
+    region = np.zeros(grid.deviation_m.size + 1, dtype=bool)  # the last: no cell
+    half = value >= 0.5 * float(np.max(value))
+    region[rows[half] * n_c + cols[half]] = True
+    sel = np.flatnonzero(region[cell])
+    k = int(np.argmax(value))
+    s_c = grid.s0_m + (rows[k] + 0.5) * grid.step_m
+    c_c = (cols[k] + 0.5) * grid.clock_step_deg
+    x = (points.chainage_m[sel] - s_c) / grid.step_m
+    y = _wrap(points.clock_deg[sel] - c_c) / grid.clock_step_deg
+    return dome_peak(x, y, points.deviation_m[sel])[0]
+
+
+def _point_cells(grid: WallGrid, points: WallPoints) -> IntArray:
+    """Flat grid cell (row · C + column) of each point; S · C for one outside the grid or without deviation."""
+    n_s, n_c = grid.deviation_m.shape
+    i = np.floor((points.chainage_m - grid.s0_m) / grid.step_m)
+    j = np.floor(points.clock_deg / grid.clock_step_deg) % n_c
+    ok = (i >= 0) & (i < n_s) & np.isfinite(points.deviation_m) & np.isfinite(j)
+    return np.where(ok, i * n_c + j, n_s * n_c).astype(np.int64)
+
+
 def _bed_depth(grid: WallGrid, rows: IntArray, cols: IntArray, clock_deg: float) -> float:
     """Median cell value along the bed's deepest line: the columns within one cell of
     ``clock_deg`` over the middle half of the component's length (no selection bias)."""
@@ -257,6 +303,7 @@ def detect_wall_anomalies(
     point_sigma_m: float,
     bends: Sequence[Anomaly] = (),
     radius_m: float = float("nan"),
+    points: WallPoints | None = None,
 ) -> tuple[list[Anomaly], BoolArray, float]:
     """Anomalies on the unrolled wall (see module docstring).
 
@@ -269,7 +316,9 @@ def detect_wall_anomalies(
     by half its length on either side are neither reported nor masked: there
     the straight-pipe wall reference does not hold (the axis is traced
     through the bend's chord, a ring sensor's sections are oblique and hide
-    the inner side), so its deviations are not defects.
+    the inner side), so its deviations are not defects.  With ``points``
+    (the map points' wall coordinates and deviations) a dent's depth is the
+    crest of the dome fitted to its points (module docstring).
 
     Returns the anomalies, the (S, C) mask of cells that belong to a reported
     or outward component (dilated by one cell; for masking the reference
@@ -288,6 +337,7 @@ def detect_wall_anomalies(
     edge = int(np.ceil(0.5 * cfg.profile_step_m / grid.step_m))
     found: list[Anomaly] = []
     flagged = np.zeros(g.shape, dtype=bool)
+    cell: IntArray | None = None  # each point's grid cell, once a dent needs it
 
     inward = np.nan_to_num(g, nan=-np.inf) > low
     lab, n = label_wrapped(inward)
@@ -318,6 +368,11 @@ def detect_wall_anomalies(
                 continue  # a deformation of the whole section: the profile's ovality reports it
             s_mid, clock = c["s_peak"], c["clock"]
         depth = c["quadric"] if kind == "dent" and np.isfinite(c["quadric"]) else c["top"]
+        if kind == "dent" and points is not None:
+            if cell is None:
+                cell = _point_cells(grid, points)
+            crest = _points_peak(grid, rows, cols, g[rows, cols], points, cell)
+            depth = crest if np.isfinite(crest) else depth
         if kind == "deposit":
             depth = _bed_depth(grid, rows, cols, clock)
         n_half = grid.count[rows, cols][g[rows, cols] >= 0.5 * c["peak"]].sum()

@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 
 from pipeslam.analysis.anomalies import (
     Anomaly,
+    WallPoints,
     detect_wall_anomalies,
     survey_span,
     within_bend,
@@ -141,7 +142,10 @@ def _wall_passes(
             float(1.4826 * np.median(np.abs(clean - np.median(clean)))) if clean.size else 0.0
         )
         radius = float(np.nanmedian(sections.reference[:, 0]))
-        wall, flagged, sigma = detect_wall_anomalies(grid, cfg, point_sigma, bends, radius)
+        points = WallPoints(wc.chainage_m, wc.clock_deg, deviation)
+        wall, flagged, sigma = detect_wall_anomalies(
+            grid, cfg, point_sigma, bends, radius, points
+        )
         i, j = _cell_of(grid, wc.chainage_m, wc.clock_deg)
         mask = ~flagged[i, j]
     return _Passes(sections, deviation, grid, wall, flagged, mask, sigma, point_sigma)

@@ -1,8 +1,20 @@
 """Pipe segments (straight, bend, junction), the mission diameter and the cylinder RMSE.
 
-Where the estimator delivered pieces, each piece is a segment with its own
-radius ± σ and axis.  Otherwise the chainage span is cut at the bends and
-junctions found, straight runs are cut at the joint gaps (pipe pieces) and
+A segment is one pipe as the analysis finds it: straight runs are cut where
+the pipe changes, at the joint gaps found and where the profile's ovality or
+diameter steps (:func:`pipeslam.analysis.changes.change_points`; a piece of
+pipe laid oval between round ones shows as a step at each of its ends even
+where a joint is not seen).  A joint cuts unless it lies within two profile
+slices of another cut; a step, found on stretches of at least
+``_STEP_SLICES`` slices on either side so that one near a stretch's end is
+placed where it is, not where the stretch allows, cuts unless it leaves a
+part shorter than ``_MIN_PART_M``.  Each
+segment's ovality is the median of the profile's over it.
+
+Where the estimator delivered pieces, each straight piece is cut so, and its
+parts keep the piece's radius ± σ and axis (``piece_index`` in their
+details: one estimate, however many parts).  Otherwise the chainage span is
+cut at the bends and junctions found, straight runs are cut as above and
 into parts of at most ``segment_max_length_m`` (a long run's axis is not one
 straight line), and every straight part is fitted with a robust cylinder
 (:func:`pipeslam.cylinder.fit_cylinder`, started from the centreline) on its
@@ -10,7 +22,8 @@ non-anomalous points; bends and junctions get the median of their profile
 diameters (σ = 1.2533 · 1.4826 · MAD / √n).
 
 The mission diameter is the length-weighted mean of the straight segments,
-σ = sqrt(Σ (wᵢ σᵢ)²) with wᵢ = Lᵢ / ΣL (segments independent).  The RMSE is
+σ = sqrt(Σ (wᵢ σᵢ)²) with wᵢ = Lᵢ / ΣL over independent estimates (the parts
+of one estimator piece are one, of their summed length).  The RMSE is
 ``sqrt(Σ eᵢ² / (n − 5m))`` of the non-anomalous points of m straight
 segments against their cylinders, as in the LiDAR reconstruction paper.
 """
@@ -26,6 +39,7 @@ from numpy.typing import NDArray
 
 from pipeslam.analysis.anomalies import Anomaly, robust_sigma
 from pipeslam.analysis.centerline import Centerline
+from pipeslam.analysis.changes import change_points
 from pipeslam.analysis.profile import Profile
 from pipeslam.cylinder import cylinder_residuals, fit_cylinder
 from pipeslam.errors import EstimationError
@@ -35,6 +49,11 @@ __all__ = ["Segment", "build_segments", "mission_diameter", "residual_sums"]
 
 FloatArray = NDArray[np.floating[Any]]
 _MAX_FIT_POINTS = 20000
+_MIN_PART_M = 0.5  # shortest segment a profile step may leave (m): five 10 cm profile slices
+_STEP_SLICES = 3  # fewest profile slices either side of a step (the blip filter spans five)
+_STEP_THRESHOLD = 6.0  # a profile step must stand this many standard errors out
+_MIN_OVALITY_STEP = 0.005  # and be at least 0.5 percentage points of ovality
+_MIN_DIAMETER_STEP = 0.01  # or 1 % of the diameter
 
 
 @dataclass(slots=True)
@@ -96,16 +115,47 @@ def _cuts(features: list[Anomaly], lo: float, hi: float) -> list[tuple[float, fl
     return [c for c in out if c[1] > c[0]]
 
 
+def _breaks(profile: Profile, lo: float, hi: float, joints: list[float]) -> list[float]:
+    """Where the straight run [lo, hi] changes pipe: the joints in it, then the profile's
+    ovality and diameter steps between them (module docstring)."""
+    step = float(np.median(np.diff(profile.chainage_m))) if len(profile.chainage_m) > 1 else 0.1
+    edges = [lo, hi]
+    for j in sorted(joints):
+        if lo < j < hi and min(abs(j - e) for e in edges) >= 2 * step:
+            edges.append(j)
+    edges.sort()
+    finite = np.isfinite(profile.diameter_m)
+    d_ref = float(np.median(profile.diameter_m[finite])) if finite.any() else 1.0
+    steps: list[float] = []
+    for a, b in itertools.pairwise(edges):
+        sel = (profile.chainage_m >= a) & (profile.chainage_m < b)
+        s = profile.chainage_m[sel]
+        for values, min_step in (
+            (profile.ovality[sel], _MIN_OVALITY_STEP),
+            (profile.diameter_m[sel] / d_ref, _MIN_DIAMETER_STEP),
+        ):
+            steps += change_points(
+                s, values, min_slices=_STEP_SLICES, threshold=_STEP_THRESHOLD, min_step=min_step
+            )
+    for c in sorted(steps):
+        if min(abs(c - e) for e in edges) >= _MIN_PART_M:
+            edges.append(c)
+    return sorted(edges)[1:-1]
+
+
 def _split(
-    spans: list[tuple[float, float, str]], joints: list[float], max_length_m: float
+    spans: list[tuple[float, float, str]],
+    profile: Profile,
+    joints: list[float],
+    max_length_m: float,
 ) -> list[tuple[float, float, str]]:
-    """Straight spans cut at the joints (pipe pieces) and into equal parts of at most ``max_length_m``."""
+    """Straight spans cut where the pipe changes (:func:`_breaks`) and into equal parts of at most ``max_length_m``."""
     out: list[tuple[float, float, str]] = []
     for a, b, kind in spans:
         if kind != "straight":
             out.append((a, b, kind))
             continue
-        edges = [a, *sorted(j for j in joints if a < j < b), b]
+        edges = [a, *_breaks(profile, a, b, joints), b]
         for lo, hi in itertools.pairwise(edges):
             parts = max(int(np.ceil((hi - lo) / max_length_m)), 1)
             cuts = np.linspace(lo, hi, parts + 1)
@@ -127,28 +177,31 @@ def build_segments(
     """Segments, the RMSE of the clean points of straight segments (m) and notes (see module docstring)."""
     notes: list[str] = []
     segs: list[Segment] = []
+    joints = [f.chainage_m for f in features if f.kind == "joint_gap"]
     if pieces:
         for p in pieces:
-            _, _, ov = _profile_stats(profile, p.start_m, p.end_m)
-            segs.append(
-                Segment(
-                    p.start_m,
-                    p.end_m,
-                    p.kind,
-                    2 * p.radius_m,
-                    2 * p.radius_sigma_m,
-                    ov,
-                    "estimator",
-                    p.T_map_axis[:3, 3].copy(),
-                    p.T_map_axis[:3, 0].copy(),
+            cuts = _breaks(profile, p.start_m, p.end_m, joints) if p.kind == "straight" else []
+            for a, b in itertools.pairwise([p.start_m, *cuts, p.end_m]):
+                _, _, ov = _profile_stats(profile, a, b)
+                segs.append(
+                    Segment(
+                        a,
+                        b,
+                        p.kind,
+                        2 * p.radius_m,
+                        2 * p.radius_sigma_m,
+                        ov,
+                        "estimator",
+                        p.T_map_axis[:3, 3].copy(),
+                        p.T_map_axis[:3, 0].copy(),
+                        {"piece_index": float(p.index)},
+                    )
                 )
-            )
     else:
         lo, hi = float(np.min(chainage_m)), float(np.max(chainage_m))
         rng = np.random.default_rng(seed)
         spans = _cuts([f for f in features if f.kind in ("bend", "junction")], lo, hi)
-        joints = [f.chainage_m for f in features if f.kind == "joint_gap"]
-        for a, b, kind in _split(spans, joints, max_length_m):
+        for a, b, kind in _split(spans, profile, joints, max_length_m):
             d, s, ov = _profile_stats(profile, a, b)
             seg = Segment(a, b, kind, d, s, ov, "profile")
             sel = np.flatnonzero(clean & (chainage_m >= a) & (chainage_m < b))
@@ -202,26 +255,32 @@ def residual_sums(
     chainage_m: FloatArray,
     clean: NDArray[np.bool_],
 ) -> tuple[float, int, int]:
-    """Σ e², point count and number of straight segments of the clean points' cylinder residuals.
+    """Σ e², point count and number of cylinders of the clean points' residuals.
 
     ``e = ‖(P − P₀) × d‖ − R`` against each straight segment's axis for the
     ``clean`` points whose ``chainage_m`` lies in it; the mission's σ0 is
-    ``√(Σe² / (n − 5m))`` (five parameters a cylinder).
+    ``√(Σe² / (n − 5m))`` (five parameters a cylinder; the parts of one
+    estimator piece, same ``piece_index``, share one cylinder).
     """
-    e2, n, m = 0.0, 0, 0
-    for seg in segments:
+    e2, n = 0.0, 0
+    cylinders: set[object] = set()
+    for i, seg in enumerate(segments):
         if seg.kind != "straight" or seg.axis_point is None or seg.axis_direction is None:
             continue
         inside = clean & (chainage_m >= seg.start_m) & (chainage_m < seg.end_m)
         e = cylinder_residuals(
             points_map[inside], seg.axis_point, seg.axis_direction, seg.diameter_m / 2
         )
-        e2, n, m = e2 + float(np.sum(e**2)), n + int(inside.sum()), m + 1
-    return e2, n, m
+        e2, n = e2 + float(np.sum(e**2)), n + int(inside.sum())
+        cylinders.add(seg.details.get("piece_index", ("segment", i)))
+    return e2, n, len(cylinders)
 
 
 def mission_diameter(segments: list[Segment], shared_sigma_m: float = 0.0) -> tuple[float, float]:
     """Length-weighted diameter ``Σ w_i d_i`` of the straight segments and its 1σ (m); NaN if there is none.
+
+    Segments with the same ``piece_index`` in their details (the parts of one
+    estimator piece) are one estimate of their summed length.
 
     Each segment's σ_i holds an independent part and ``shared_sigma_m`` (σ_s,
     a diameter error common to the whole mission, e.g. twice
@@ -231,8 +290,12 @@ def mission_diameter(segments: list[Segment], shared_sigma_m: float = 0.0) -> tu
     straight = [s for s in segments if s.kind == "straight" and np.isfinite(s.diameter_m)]
     if not straight:
         return float("nan"), float("nan")
-    length = np.array([s.end_m - s.start_m for s in straight])
+    estimates: dict[object, list[Segment]] = {}  # the parts of one estimator piece are one estimate
+    for i, s in enumerate(straight):
+        estimates.setdefault(s.details.get("piece_index", ("segment", i)), []).append(s)
+    length = np.array([sum(s.end_m - s.start_m for s in g) for g in estimates.values()])
     w = length / length.sum()
-    d = np.array([s.diameter_m for s in straight])
-    independent = np.clip(np.array([s.sigma_m for s in straight]) ** 2 - shared_sigma_m**2, 0.0, None)
+    d = np.array([np.mean([s.diameter_m for s in g]) for g in estimates.values()])  # equal in a piece
+    sig = np.array([max(s.sigma_m for s in g) for g in estimates.values()])
+    independent = np.clip(sig**2 - shared_sigma_m**2, 0.0, None)
     return float(w @ d), float(np.sqrt(np.sum(w**2 * independent) + shared_sigma_m**2))

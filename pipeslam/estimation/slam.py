@@ -16,7 +16,7 @@ the smoother differs, :mod:`pipeslam.estimation.smoother`):
    axis is fitted, kept only along the axis (marginal information)
    (:mod:`pipeslam.estimation.lidar_icp`);
 5. the keyframe's local cylinder fit (over ``estimator.axis_window_m`` ahead,
-   cut to the longer side of a kink where the wall bends inside it,
+   cut to its near half where the wall bends inside it,
    :mod:`pipeslam.estimation.axis_window`) ties the pose to the current pipe piece's
    axis frame ``A(j)`` (exact axis-line factor, :mod:`pipeslam.factors.axis_line`,
    with the fit's own 4×4 covariance plus the keyframe's frame misregistration)
@@ -123,14 +123,7 @@ class _Keyframe:
 
 @dataclass(slots=True)
 class _LineFit:
-    """One keyframe's accepted local axis fit (base frame) and where it points in the dead-reckoned map.
-
-    ``direction_map`` is ``R_map_base · d`` with the dead reckoning's ``T_map_base``, not the
-    graph's: the piece test compares it against the piece's first fits, and the graph's
-    pose has already been pulled onto the current piece's axis by that piece's own factors
-    (a 1° joint turned the graph's fits by under 0.1°, so sewer-60's pieces ran across
-    its joints; dead reckoning drifts ~0.1° per metre, under the 0.5° test).
-    """
+    """One keyframe's accepted local axis fit (base frame) and where it points in the map."""
 
     keyframe: int
     direction_base: NDArray[np.float64]
@@ -366,8 +359,8 @@ class PipeSlam:
         stamps[C(0)] = distance  # the wheel calibration lives as long as the mission
         fit_points = wall_base if fit_window is None else wall_base[fit_window]
         fit_sigma = wall_sigma if fit_window is None else wall_sigma[fit_window]
-        self._add_axis(factors, values, stamps, current, k, T_init, T_pred, fit_points, fit_sigma, distance,
-                       n_frames, point_frame)
+        self._add_axis(factors, values, stamps, current, k, T_init, fit_points, fit_sigma, distance, n_frames,
+                       point_frame)
         if rim is not None:
             self._add_end(factors, values, stamps, current, k, T_init, rim, distance)
         self._smoother.add(factors, values, stamps)
@@ -442,7 +435,7 @@ class PipeSlam:
                                          est.pipe_end_sigma_cross_m))
         stamps[E(end[0])] = distance
 
-    def _add_axis(self, factors, values, stamps, current, k, T_init, T_pred, points, sigma, distance, n_frames,
+    def _add_axis(self, factors, values, stamps, current, k, T_init, points, sigma, distance, n_frames,
                   point_frame=None) -> None:
         est_cfg = self._est
         cfg = self.config.frontend.lidar if self.sensor == "lidar" else None
@@ -477,7 +470,7 @@ class PipeSlam:
             fit = refit_radius_per_frame(fit, points, sigma, point_frame, self._ring.T_base_ring[:3, 0])
         sig_r = radius_measurement_sigma(fit, points, (cfg or est_cfg).keyframe_distance_m,
                                          est_cfg.radius_sigma_scale, est_cfg.radius_sigma_correlated_m)
-        line = _LineFit(k, d_base, fit.point, basis, cov, fit.radius_m, sig_r, T_pred[:3, :3] @ d_base, sig_dir, distance)
+        line = _LineFit(k, d_base, fit.point, basis, cov, fit.radius_m, sig_r, T_init[:3, :3] @ d_base, sig_dir, distance)
         cand, self._candidate = self._candidate, None
         if self._pieces.continues(line.direction_map, sig_dir, distance):
             piece = self._pieces.extend(distance, k)

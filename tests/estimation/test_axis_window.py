@@ -44,31 +44,15 @@ def test_a_straight_pipe_keeps_the_whole_window() -> None:
 
 
 def test_a_deflected_joint_in_the_far_half_is_cut_off_and_the_axis_is_the_near_one() -> None:
-    """A 2° joint 1.0 m ahead: the window stops between its middle and the joint, and the axis
-    fitted there is the near pipe's (yaw within 0.1°) where the whole window's fit leans toward
-    the far pipe by over 0.3°."""
+    """A 2° joint 1.0 m ahead: the window stops at its middle, and the axis fitted there is the
+    near pipe's (yaw within 0.1°) where the whole window's fit leans toward the far pipe by over 0.3°."""
     rng = np.random.default_rng(22)
     for _ in range(3):
         pts = _wall(rng, 1.0, 2.0)
         mask = straight_window(pts, np.full(len(pts), _SIGMA), (0.0, 1.5), min_points=200, floor_rad=1e-3)
-        assert np.array_equal(mask, pts[:, 0] <= pts[mask, 0].max())
-        assert 0.75 <= pts[mask, 0].max() <= 1.0
+        assert np.array_equal(mask, pts[:, 0] <= 0.75)
         assert abs(_fit_yaw_deg(pts[mask])) < 0.1
         assert _fit_yaw_deg(pts) > 0.3
-
-
-def test_a_deflected_joint_in_the_near_half_keeps_the_far_side_and_its_axis() -> None:
-    """A 2° joint 0.5 m ahead: the near half crosses it too (its fit is off both pipes by over 0.3°),
-    so the window keeps the wall past the joint, whose axis is the far pipe's (yaw 2° within 0.1°)."""
-    rng = np.random.default_rng(24)
-    for _ in range(3):
-        pts = _wall(rng, 0.5, 2.0)
-        mask = straight_window(pts, np.full(len(pts), _SIGMA), (0.0, 1.5), min_points=200, floor_rad=1e-3)
-        assert np.array_equal(mask, (pts[:, 0] >= pts[mask, 0].min()) & (pts[:, 0] <= 1.5))
-        assert 0.5 <= pts[mask, 0].min() <= 0.75
-        assert abs(_fit_yaw_deg(pts[mask]) - 2.0) < 0.1
-        near_half = _fit_yaw_deg(pts[pts[:, 0] <= 0.75])
-        assert 0.3 < near_half < 1.7
 
 
 def test_too_few_points_in_a_half_keep_the_window() -> None:

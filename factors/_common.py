@@ -14,11 +14,13 @@ __all__ = [
     "FREE_SIGMA",
     "Kernel",
     "as_pose3",
+    "check_points",
     "check_sigmas",
     "cross_rows",
     "diagonal_noise",
     "pose_rt",
     "robust_residual",
+    "scale_rows",
     "with_kernel",
 ]
 
@@ -55,6 +57,22 @@ def cross_rows(a: FloatArray, b: FloatArray) -> FloatArray:
     out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
     out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
     return out
+
+
+def check_points(points: ArrayLike, name: str) -> FloatArray:
+    """``points`` as a contiguous float (N, 3) array with N ≥ 1, all finite."""
+    p = np.ascontiguousarray(points, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] == 0 or not np.all(np.isfinite(p)):
+        raise InputError(f"{name} must be finite (N, 3), got shape {p.shape}")
+    return p
+
+
+def scale_rows(weights: FloatArray | None, *blocks: FloatArray) -> None:
+    """Multiply each Jacobian block's rows (N, k) by ``weights`` (N,) in place; None leaves them."""
+    if weights is None:
+        return
+    for block in blocks:
+        block *= weights[:, None]
 
 
 def check_sigmas(sigmas: ArrayLike, name: str, size: int) -> FloatArray:

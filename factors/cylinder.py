@@ -48,9 +48,15 @@ import gtsam
 import numpy as np
 from numpy.typing import ArrayLike
 
-from pipeslam.errors import InputError
-
-from ._common import FREE_SIGMA, Kernel, check_sigmas, cross_rows, robust_residual
+from ._common import (
+    FREE_SIGMA,
+    Kernel,
+    check_points,
+    check_sigmas,
+    cross_rows,
+    robust_residual,
+    scale_rows,
+)
 
 __all__ = [
     "AxisFit",
@@ -101,10 +107,7 @@ def cylinder_error(
         J_a[:, 2] = -g[:, 1] * q[:, 0]
         J_a[:, 3:] = -g
         J_r = -np.ones((n, 1))
-        if dpsi is not None:
-            J_x *= dpsi[:, None]
-            J_a *= dpsi[:, None]
-            J_r *= dpsi[:, None]
+        scale_rows(dpsi, J_x, J_a, J_r)
         jacobians[0], jacobians[1], jacobians[2] = J_x, J_a, J_r
     return sigmas * psi
 
@@ -133,9 +136,7 @@ def make_cylinder_factor(
         Per-point robust kernel (``"none"``, ``"huber"``, ``"cauchy"``) and its
         threshold in sigmas.
     """
-    p = np.ascontiguousarray(points_base, dtype=float)
-    if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] == 0 or not np.all(np.isfinite(p)):
-        raise InputError(f"cylinder points_base must be finite (N, 3), got shape {p.shape}")
+    p = check_points(points_base, "cylinder points_base")
     sig = check_sigmas(sigmas_m, "cylinder sigmas_m", p.shape[0])
     noise = gtsam.noiseModel.Diagonal.Sigmas(sig)
     func = partial(cylinder_error, p, sig, kernel, kernel_width)
@@ -260,7 +261,9 @@ def make_axis_pose_gauge_factor(
     """
     s = check_sigmas([sigma_roll_rad, sigma_axial_m], "axis gauge sigmas", 2)
     sigmas = np.array([s[0], FREE_SIGMA, FREE_SIGMA, s[1], FREE_SIGMA, FREE_SIGMA])
-    return gtsam.BetweenFactorPose3(key_x, key_a, T_base_axis, gtsam.noiseModel.Diagonal.Sigmas(sigmas))
+    return gtsam.BetweenFactorPose3(
+        key_x, key_a, T_base_axis, gtsam.noiseModel.Diagonal.Sigmas(sigmas)
+    )
 
 
 def make_axis_gauge_factor(

@@ -34,9 +34,7 @@ import gtsam
 import numpy as np
 from numpy.typing import ArrayLike
 
-from pipeslam.errors import InputError
-
-from ._common import Kernel, check_sigmas, cross_rows, robust_residual
+from ._common import Kernel, check_points, check_sigmas, cross_rows, robust_residual, scale_rows
 
 __all__ = ["make_bend_gauge_factor", "make_torus_factor", "torus_error"]
 
@@ -80,10 +78,7 @@ def torus_error(
         J_b[:, :3] = cross_rows(g, q)
         J_b[:, 3:] = -g
         J_q = np.column_stack([-d / s, -np.ones(len(q))])
-        if dpsi is not None:
-            J_x *= dpsi[:, None]
-            J_b *= dpsi[:, None]
-            J_q *= dpsi[:, None]
+        scale_rows(dpsi, J_x, J_b, J_q)
         jacobians[0], jacobians[1], jacobians[2] = J_x, J_b, J_q
     return sigmas * psi
 
@@ -112,15 +107,15 @@ def make_torus_factor(
         Per-point robust kernel (``"none"``, ``"huber"``, ``"cauchy"``) and its
         threshold in sigmas.
     """
-    p = np.ascontiguousarray(points_base, dtype=float)
-    if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] == 0 or not np.all(np.isfinite(p)):
-        raise InputError(f"torus points_base must be finite (N, 3), got shape {p.shape}")
+    p = check_points(points_base, "torus points_base")
     sig = check_sigmas(sigmas_m, "torus sigmas_m", p.shape[0])
     func = partial(torus_error, p, sig, kernel, kernel_width)
     return gtsam.CustomFactor(gtsam.noiseModel.Diagonal.Sigmas(sig), [key_x, key_b, key_q], func)
 
 
-def make_bend_gauge_factor(key_b: int, T_map_bend: gtsam.Pose3, sigma_rad: float) -> gtsam.PriorFactorPose3:
+def make_bend_gauge_factor(
+    key_b: int, T_map_bend: gtsam.Pose3, sigma_rad: float
+) -> gtsam.PriorFactorPose3:
     """Built-in prior fixing only the bend frame's rotation about its own z (the torus's symmetry).
 
     ``PriorFactorPose3`` at ``T_map_bend`` with ``sigma_rad`` on the tangent's

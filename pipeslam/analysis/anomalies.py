@@ -55,7 +55,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from pipeslam.analysis.deviation import WallGrid
-from pipeslam.analysis.peaks import dome_peak
+from pipeslam.analysis.peaks import dome_peak, quadric_crest, quadric_design
 from pipeslam.config import AnalysisConfig
 
 __all__ = [
@@ -211,16 +211,11 @@ def _quadric_peak(
     use = (np.abs(x) <= 3) & (np.abs(y) <= 3) & (value >= 0.7 * value[k]) & np.isfinite(raw)
     if np.count_nonzero(use) < 9:
         return float("nan")
-    x, y = x[use], y[use]
-    A = np.stack([np.ones_like(x), x, y, x**2, y**2, x * y], axis=1)
-    c, *_ = np.linalg.lstsq(A, raw[use], rcond=None)
-    H = np.array([[2 * c[3], c[5]], [c[5], 2 * c[4]]])
-    if np.linalg.det(H) <= 0 or H[0, 0] >= 0:
+    c, *_ = np.linalg.lstsq(quadric_design(x[use], y[use]), raw[use], rcond=None)
+    crest = quadric_crest(c)
+    if crest is None or abs(crest[1]) > 3 or abs(crest[2]) > 3:
         return float("nan")
-    xy = np.linalg.solve(H, -c[1:3])
-    if np.any(np.abs(xy) > 3):
-        return float("nan")
-    return float(c[0] + 0.5 * c[1:3] @ xy)
+    return crest[0]
 
 
 def _points_peak(

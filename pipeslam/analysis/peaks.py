@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["dome_peak"]
+__all__ = ["dome_peak", "quadric_crest", "quadric_design"]
 
 FloatArray = NDArray[np.floating[Any]]
 
@@ -37,9 +37,14 @@ _MAD = 1.4826
 _LAD_ITERATIONS = 15
 
 
+def quadric_design(x: FloatArray, y: FloatArray) -> FloatArray:
+    """Columns ``[1, x, y, x², y², xy]`` (N, 6) of the quadric ``z = c₀ + c₁x + … + c₅xy``."""
+    return np.stack([np.ones_like(x), x, y, x * x, y * y, x * y], axis=1)
+
+
 def _fit(x: FloatArray, y: FloatArray, z: FloatArray) -> FloatArray:
     """Least-absolute-deviation quadric (iteratively reweighted least squares, weights 1/|r|)."""
-    A = np.stack([np.ones_like(x), x, y, x * x, y * y, x * y], axis=1)
+    A = quadric_design(x, y)
     c, *_ = np.linalg.lstsq(A, z, rcond=None)
     floor = max(1e-3 * float(np.std(z)), 1e-9)
     for _ in range(_LAD_ITERATIONS):
@@ -52,7 +57,7 @@ def _evaluate(c: FloatArray, x: FloatArray, y: FloatArray) -> FloatArray:
     return c[0] + c[1] * x + c[2] * y + c[3] * x * x + c[4] * y * y + c[5] * x * y
 
 
-def _crest(c: FloatArray) -> tuple[float, float, float] | None:
+def quadric_crest(c: FloatArray) -> tuple[float, float, float] | None:
     """(peak, x*, y*) of a concave quadric, None if it has no maximum."""
     H = np.array([[2 * c[3], c[5]], [c[5], 2 * c[4]]])
     if H[0, 0] >= 0 or np.linalg.det(H) <= 0:
@@ -96,7 +101,7 @@ def dome_peak(
         if np.count_nonzero(use & inlier) < min_points:
             return nan
         c = _fit(x[use & inlier], y[use & inlier], z[use & inlier])
-        found = _crest(c)
+        found = quadric_crest(c)
         if found is None:
             return nan
         crest = found

@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+import pipeslam.estimation.axis_factors as axis_factors
 import pipeslam.estimation.slam as slam
 import pipeslam.estimation.smoother as smoother
 from pipeslam.estimation.deadreckoning import DeadReckoning
@@ -51,7 +52,7 @@ STAGES: tuple[tuple[Any, str, str], ...] = (
     (RingFrontend, "process_batch", "front end (batches)"),
     (slam, "build_ring_keyframe", "keyframe building (rest)"),
     (slam, "start_fit", "axis fits"),
-    (slam, "fit_cylinder", "axis fits"),
+    (axis_factors, "fit_cylinder", "axis fits"),
     (DeadReckoning, "poses_at", "dead-reckoning queries"),
     (DeadReckoning, "distance_at", "dead-reckoning queries"),
     (smoother.OnlineSmoother, "add", "graph updates"),

@@ -18,8 +18,9 @@ the smoother differs, :mod:`pipeslam.estimation.smoother`):
 5. the keyframe's local cylinder fit (over ``estimator.axis_window_m`` ahead,
    cut to its near half where the wall bends inside it,
    :mod:`pipeslam.estimation.axis_window`) ties the pose to the current pipe piece's
-   axis frame ``A(j)`` (exact axis-line factor, :mod:`pipeslam.factors.axis_line`,
-   with the fit's own 4×4 covariance plus the keyframe's frame misregistration)
+   axis frame ``A(j)`` (:mod:`pipeslam.estimation.axis_factors`; exact axis-line factor,
+   :mod:`pipeslam.factors.axis_line`, with the fit's own 4×4 covariance plus the
+   keyframe's frame misregistration)
    and a prior on its radius ``R(j)``; a new piece starts when two consecutive
    fits turn by more than ``estimator.piece_max_angle_deg`` and three of their
    direction sigmas, or the piece grows longer than
@@ -48,26 +49,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pipeslam.config import PipeslamConfig
-from pipeslam.cylinder import CylinderFit, axis_frame, fit_cylinder
-from pipeslam.errors import EstimationError, PipeslamError
+from pipeslam.cylinder import axis_frame
+from pipeslam.errors import EstimationError
 from pipeslam.estimation.axial_links import keyframe_profile, make_axial_linker
+from pipeslam.estimation.axis_factors import AxisFactors
 from pipeslam.estimation.axis_window import straight_window
 from pipeslam.estimation.bends import BendTracker
 from pipeslam.estimation.deadreckoning import DeadReckoning
 from pipeslam.estimation.lidar_icp import IcpCheck
-from pipeslam.estimation.pieces import Piece, PieceTracker
 from pipeslam.estimation.pipe_end import RimMeasurement, rim_measurement, rim_wall_points
 from pipeslam.estimation.ring_keyframes import build_ring_keyframe, start_fit
 from pipeslam.estimation.smoother import make_smoother
-from pipeslam.factors.axis_line import (
-    axis_line_measurement,
-    make_axis_line_factor,
-    radius_measurement_sigma,
-)
-from pipeslam.factors.continuity import make_bend_factor, make_joint_factor
-from pipeslam.factors.cylinder import make_axis_pose_gauge_factor
 from pipeslam.factors.imu import make_attitude_factor, make_gyro_factor
-from pipeslam.factors.keys import A, C, E, R, X
+from pipeslam.factors.keys import C, E, R, X
 from pipeslam.factors.pipe_end import make_pipe_end_factor
 from pipeslam.factors.wheel_calibration import (
     make_calibrated_encoder_factor,
@@ -76,7 +70,6 @@ from pipeslam.factors.wheel_calibration import (
 from pipeslam.frontend.axial_profile import AxialProfile
 from pipeslam.frontend.icp_information import Registration
 from pipeslam.frontend.lidar_preprocess import voxel_downsample
-from pipeslam.frontend.ring_frame_offsets import refit_radius_per_frame
 from pipeslam.geometry import invert
 from pipeslam.memory import release_free_memory
 from pipeslam.products import RunProducts
@@ -122,22 +115,6 @@ class _Keyframe:
 
 
 @dataclass(slots=True)
-class _LineFit:
-    """One keyframe's accepted local axis fit (base frame) and where it points in the map."""
-
-    keyframe: int
-    direction_base: NDArray[np.float64]
-    point_base: NDArray[np.float64]
-    basis: NDArray[np.float64]
-    covariance: NDArray[np.float64]
-    radius_m: float
-    sigma_radius_m: float
-    direction_map: NDArray[np.float64]
-    sigma_direction_rad: float
-    distance_m: float
-
-
-@dataclass(slots=True)
 class _RingBucket:
     """The raw ring frames of the keyframe being collected (processed as one batch when it closes),
     and the encoder distance at the first of them (fixed once the dead reckoning has reached it)."""
@@ -167,18 +144,13 @@ class PipeSlam:
         self._est = est
         self._dr = DeadReckoning(config.imu.extrinsic.T_base_sensor)
         self._smoother = make_smoother(mode, est.online_lag_m)
-        self._pieces = PieceTracker(np.radians(est.piece_max_angle_deg), est.piece_max_length_m)
         self._keyframes: list[_Keyframe] = []
         self._pending: deque[LidarScan | RingFrame] = deque()
         self._T_pred: list[NDArray[np.float64]] = []
-        self._last_fit: CylinderFit | None = None
-        self._candidate: _LineFit | None = None
         self._updates: list[PoseUpdate] = []
         self._update_seconds: list[float] = []
         self._work_start: float | None = None
         self._axial = make_axial_linker(est) if sensor == "lidar" else None  # long-baseline axial links
-        self._bends: BendTracker | None = None  # ring: torus factors in bends
-        self._last_axis_map: tuple[NDArray[np.float64], NDArray[np.float64], float] | None = None
         if sensor == "lidar":
             from pipeslam.frontend.lidar import LidarFrontend
 
@@ -189,14 +161,15 @@ class PipeSlam:
             )
             self._end: tuple[int, int] | None = None  # (end index, last keyframe that saw it)
             self._n_ends = 0
+            self._axis = AxisFactors(est, config.frontend.lidar)
         elif sensor == "ring":
             from pipeslam.frontend.ring import RingFrontend
 
             self._ring = RingFrontend(config)
             self._bucket = _RingBucket()
-            if est.bend_torus:
-                self._bends = BendTracker(est.bend_max_points, est.bend_sigma_scale, est.bend_max_misfit,
-                                           est.keyframe_jitter_m)
+            bends = BendTracker(est.bend_max_points, est.bend_sigma_scale, est.bend_max_misfit,
+                                est.keyframe_jitter_m) if est.bend_torus else None  # torus factors in bends
+            self._axis = AxisFactors(est, None, self._ring.T_base_ring[:3, 0], bends)
         else:
             raise EstimationError(f"unknown sensor {sensor!r}: expected lidar or ring")
 
@@ -240,7 +213,7 @@ class PipeSlam:
         map_points = voxel_downsample(kf.points_base, self._est.map_voxel_m)
         window = straight_window(  # cut short where the wall bends inside it (a deflected joint ahead)
             wall, sigma, self._est.axis_window_m, min_points=self.config.frontend.lidar.fit_min_points,
-            floor_rad=np.radians(self._est.axis_sigma_floor_deg), init=self._last_fit,
+            floor_rad=np.radians(self._est.axis_sigma_floor_deg), init=self._axis.last_fit,
         )
         rim = None
         if self._est.pipe_end and kf.fit is not None and kf.fit.shape == "end":
@@ -279,13 +252,13 @@ class PipeSlam:
             return
         # each point's σ along the wall normal of the last fitted axis (the base need not
         # ride on the axis); base x through the base origin until a fit exists
-        last = self._last_fit
+        last = self._axis.last_fit
         guess = None if last is None else gtsam.Pose3(axis_frame(last.point, last.direction))
         kf = build_ring_keyframe(self._ring, bucket.frames, self._dr.poses_at, guess)
         if kf is None:
             return
         if last is None:  # the axis fit starts from the rings' own walls instead of a RANSAC search
-            self._last_fit = last = start_fit(kf)
+            self._axis.last_fit = last = start_fit(kf)
         # a warm-started fit needs only the subsample; a cold start (RANSAC on point normals) the dense rings
         use = kf.fit if last is not None else kf.wall
         self._add_keyframe(
@@ -359,7 +332,7 @@ class PipeSlam:
         stamps[C(0)] = distance  # the wheel calibration lives as long as the mission
         fit_points = wall_base if fit_window is None else wall_base[fit_window]
         fit_sigma = wall_sigma if fit_window is None else wall_sigma[fit_window]
-        self._add_axis(factors, values, stamps, current, k, T_init, fit_points, fit_sigma, distance, n_frames,
+        self._axis.add(factors, values, stamps, current, k, T_init, fit_points, fit_sigma, distance, n_frames,
                        point_frame)
         if rim is not None:
             self._add_end(factors, values, stamps, current, k, T_init, rim, distance)
@@ -370,8 +343,8 @@ class PipeSlam:
         self._keyframes.append(_Keyframe(k, t_ns, distance, map_points_base, sigma, eigenvalues))
         estimate = self._smoother.current()
         T_now = estimate.atPose3(X(k)).matrix()
-        self._pieces.remember(estimate)
-        piece = self._pieces.current
+        self._axis.pieces.remember(estimate)
+        piece = self._axis.pieces.current
         # a piece no fit has touched for a window's travel has left it: its last estimate stands
         diameter = 2.0 * piece.radius_m if piece is not None else None
         self._updates.append(PoseUpdate(t_ns, T_now, diameter, k))
@@ -401,7 +374,8 @@ class PipeSlam:
         dead-reckoned start ``T_init``; otherwise X(k) starts at X(k-1)·T_prev_curr.
         """
         scale = float(current.atVector(C(0))[0]) if current.exists(C(0)) else 1.0
-        axis = None if self._last_fit is None else (self._last_fit.direction, self._last_fit.point)
+        last = self._axis.last_fit
+        axis = None if last is None else (last.direction, last.point)
         icp = self._icp.factor(X(k - 1), X(k), registration, T_rel[:3, 3], sig_along, scale, axis)
         factors.add(icp.factor)
         if icp.slid:
@@ -435,108 +409,6 @@ class PipeSlam:
                                          est.pipe_end_sigma_cross_m))
         stamps[E(end[0])] = distance
 
-    def _add_axis(self, factors, values, stamps, current, k, T_init, points, sigma, distance, n_frames,
-                  point_frame=None) -> None:
-        est_cfg = self._est
-        cfg = self.config.frontend.lidar if self.sensor == "lidar" else None
-        min_points = cfg.fit_min_points if cfg is not None else 30
-        if len(points) < min_points:
-            return
-        try:
-            fit = fit_cylinder(points, sigmas=sigma, init=self._last_fit)
-        except PipeslamError as err:
-            log.debug("keyframe %d: no axis fit (%s)", k, err)
-            self._last_fit = None
-            self._add_bend(factors, values, stamps, current, k, T_init, points, sigma, distance)
-            return
-        misfit = fit.sigma0_m / float(np.median(sigma[fit.inliers]))
-        if misfit > self._est.axis_max_misfit:  # not a straight cylinder here (bend, junction, debris)
-            log.debug("keyframe %d: no axis factor, misfit %.1f of the point noise", k, misfit)
-            self._last_fit = None
-            self._add_bend(factors, values, stamps, current, k, T_init, points, sigma, distance)
-            return
-        basis, cov = axis_line_measurement(
-            fit, points, n_frames, sigma_scale=est_cfg.axis_sigma_scale, floor_direction_rad=np.radians(
-                est_cfg.axis_sigma_floor_deg), floor_offset_m=est_cfg.axis_sigma_floor_m, jitter_m=est_cfg.keyframe_jitter_m,
-        )
-        sig_dir = float(np.sqrt(0.5 * (cov[0, 0] + cov[1, 1])))
-        if not sig_dir <= np.radians(est_cfg.axis_max_sigma_deg):  # e.g. one ring while standing still
-            log.debug("keyframe %d: no axis factor, direction sigma %.1f deg", k, np.degrees(sig_dir))
-            return
-        self._last_fit = fit
-        d_base = fit.direction if fit.direction[0] >= 0 else -fit.direction
-        self._last_axis_map = (T_init[:3, :3] @ fit.point + T_init[:3, 3], T_init[:3, :3] @ d_base, fit.radius_m)
-        if point_frame is not None and len(np.unique(point_frame)) > 1:  # rings: each frame's centre free
-            fit = refit_radius_per_frame(fit, points, sigma, point_frame, self._ring.T_base_ring[:3, 0])
-        sig_r = radius_measurement_sigma(fit, points, (cfg or est_cfg).keyframe_distance_m,
-                                         est_cfg.radius_sigma_scale, est_cfg.radius_sigma_correlated_m)
-        line = _LineFit(k, d_base, fit.point, basis, cov, fit.radius_m, sig_r, T_init[:3, :3] @ d_base, sig_dir, distance)
-        cand, self._candidate = self._candidate, None
-        if self._pieces.continues(line.direction_map, sig_dir, distance):
-            piece = self._pieces.extend(distance, k)
-        elif cand is not None and cand.keyframe == k - 1 and self._pieces.accepts(
-            cand.direction_map / np.linalg.norm(cand.direction_map), line.direction_map, sig_dir
-        ):  # two consecutive fits agree: a new piece starts at the first of them
-            piece = self._start_piece(factors, values, current, cand, T_init)
-            self._pieces.extend(distance, k)
-            self._add_line(factors, piece.index, cand)
-        else:  # a first fit in a new direction waits for the next one to confirm it
-            self._candidate = line
-            return
-        self._add_line(factors, piece.index, line)
-        stamps[A(piece.index)] = distance
-        stamps[R(piece.index)] = distance
-
-    def _add_bend(self, factors, values, stamps, current, k, T_init, points, sigma, distance) -> None:
-        """Ring: a keyframe that misfits a cylinder tried as part of a bend (:mod:`pipeslam.estimation.bends`)."""
-        if self._bends is None:
-            return
-        axis = None
-        if self._last_axis_map is not None:
-            p_map, d_map, radius = self._last_axis_map
-            R_t = T_init[:3, :3].T
-            axis = (R_t @ (p_map - T_init[:3, 3]), R_t @ d_map, radius)
-        if self._bends.add(factors, values, stamps, current, k, T_init, points, sigma, distance, axis):
-            log.debug("keyframe %d: torus factor on bend %d", k, self._bends.n_bends - 1)
-
-    def _start_piece(self, factors, values, current, cand: _LineFit, T_init) -> Piece:
-        """A new piece from a confirmed fit: its axis frame, radius, gauge and continuity factors."""
-        piece = self._pieces.start(cand.direction_map, cand.radius_m, cand.distance_m, cand.keyframe)
-        T_cand = current.atPose3(X(cand.keyframe)).matrix() if current.exists(X(cand.keyframe)) else T_init
-        T_map_axis = self._pieces.initial_axis_frame(T_cand, cand.point_base, cand.direction_base)
-        values.insert(A(piece.index), gtsam.Pose3(T_map_axis))
-        values.insert(R(piece.index), np.array([cand.radius_m]))
-        # the axis frame's roll and axial origin are pure gauge; a firm tie to the first fit's
-        # pose keeps the fixed-lag system well conditioned (σ = 1 made iSAM2 call it
-        # indeterminate) without anchoring the encoder scale in the map (factors.cylinder)
-        T_base_axis = gtsam.Pose3(invert(T_cand) @ T_map_axis)
-        factors.add(make_axis_pose_gauge_factor(X(cand.keyframe), A(piece.index), T_base_axis, 0.01, 0.01))
-        if piece.index > 0:
-            estimate = gtsam.Values(current)
-            estimate.insert(A(piece.index), gtsam.Pose3(T_map_axis))
-            if estimate.exists(A(piece.index - 1)):
-                factors.add(self._continuity_factor(piece.index, cand.keyframe, estimate))
-        return piece
-
-    @staticmethod
-    def _add_line(factors: gtsam.NonlinearFactorGraph, j: int, line: _LineFit) -> None:
-        """The fit's axis-line factor on X(k), A(j) and its radius prior on R(j)."""
-        factors.add(make_axis_line_factor(X(line.keyframe), A(j), line.direction_base, line.point_base, line.basis,
-                                          line.covariance))
-        factors.add(gtsam.PriorFactorVector(R(j), np.array([line.radius_m]),
-                                            gtsam.noiseModel.Isotropic.Sigma(1, line.sigma_radius_m)))
-
-    def _continuity_factor(self, j: int, k: int, estimate: gtsam.Values) -> gtsam.NonlinearFactor:
-        """Joint (small deflection, fits on consecutive keyframes) or bend (coplanar axes) factor."""
-        est = self._est
-        x_prev = estimate.atPose3(A(j - 1)).rotation().matrix()[:, 0]
-        x_new = estimate.atPose3(A(j)).rotation().matrix()[:, 0]
-        angle = np.degrees(np.arccos(np.clip(float(x_prev @ x_new), -1.0, 1.0)))
-        contiguous = self._pieces.pieces[j - 1].last_keyframe == k - 1
-        if contiguous and angle <= est.joint_max_deflection_deg:
-            return make_joint_factor(A(j - 1), A(j), np.radians(est.joint_sigma_deflection_deg), est.joint_sigma_offset_m)
-        return make_bend_factor(A(j - 1), A(j), est.joint_sigma_offset_m)
-
     # --- output ----------------------------------------------------------------
     def finish(self) -> RunProducts:
         """Flush what is pending, solve, and return trajectory, map and pieces."""
@@ -551,21 +423,21 @@ class PipeSlam:
         if not self._keyframes:
             raise EstimationError("no keyframe could be made: the mission has no usable sensor data")
         keys = [X(kf.index) for kf in self._keyframes]
-        piece_keys = [R(p.index) for p in self._pieces.pieces]
+        piece_keys = [R(p.index) for p in self._axis.pieces.pieces]
         result = self._smoother.finish(keys, piece_keys)
         T = np.stack([result.poses[key] for key in keys])
         cov = np.stack([result.covariances[key] for key in keys])
         t = np.array([kf.t_ns for kf in self._keyframes], dtype=np.int64)
         points_map, point_sigma, pose_index = self._place_map(T)
         release_free_memory()  # the last keyframes' small arrays, freed, would stay resident
-        self._pieces.remember(result.values)
+        self._axis.pieces.remember(result.values)
         shared = self._est.radius_sigma_systematic_m ** 2  # a mission-wide bias no keyframe count averages away
         sigmas_r = {
             j: float(np.sqrt(result.covariances[R(j)][0, 0] + shared))
-            for j in range(len(self._pieces.pieces))
+            for j in range(len(self._axis.pieces.pieces))
             if R(j) in result.covariances
         }
-        pieces = self._pieces.estimates(sigmas_r, self._est.joint_max_deflection_deg)
+        pieces = self._axis.pieces.estimates(sigmas_r, self._est.joint_max_deflection_deg)
         return RunProducts(
             method="pipeslam", mode=self.mode, sensor=self.sensor,  # type: ignore[arg-type]
             trajectory=Trajectory(t, T, cov), points_map=points_map,

@@ -9,7 +9,8 @@ the smoother differs, :mod:`pipeslam.estimation.smoother`):
    ``C(0)`` = [scale, travel yaw, travel pitch] (custom factor, robust kernel
    so a slip becomes an outlier; a base mounted askew to the wheels crabs), and
    the IMU's relative rotation (built-in rotation-only between factor);
-3. the IMU's gravity direction: a built-in ``AttitudeFactorPose3``;
+3. the IMU's gravity direction: a built-in ``AttitudeFactorPose3`` (2 and 3:
+   :mod:`pipeslam.estimation.odometry_factors`);
 4. LiDAR only: the front end's registration of the keyframe against its
    local map, as a ``BetweenFactorPose3`` with the registration's
    information, checked against the encoder along the axis and, where the
@@ -57,16 +58,16 @@ from pipeslam.estimation.axis_window import straight_window
 from pipeslam.estimation.bends import BendTracker
 from pipeslam.estimation.deadreckoning import DeadReckoning
 from pipeslam.estimation.lidar_icp import IcpCheck
+from pipeslam.estimation.odometry_factors import (
+    add_first_keyframe,
+    add_wheel_inertial,
+    attitude_factor,
+)
 from pipeslam.estimation.pipe_end import RimMeasurement, rim_measurement, rim_wall_points
 from pipeslam.estimation.ring_keyframes import build_ring_keyframe, start_fit
 from pipeslam.estimation.smoother import make_smoother
-from pipeslam.factors.imu import make_attitude_factor, make_gyro_factor
 from pipeslam.factors.keys import C, E, R, X
 from pipeslam.factors.pipe_end import make_pipe_end_factor
-from pipeslam.factors.wheel_calibration import (
-    make_calibrated_encoder_factor,
-    make_calibration_prior,
-)
 from pipeslam.frontend.axial_profile import AxialProfile
 from pipeslam.frontend.icp_information import Registration
 from pipeslam.frontend.lidar_preprocess import voxel_downsample
@@ -292,38 +293,16 @@ class PipeSlam:
         step = abs(distance - self._keyframes[-1].distance_m) if k else 0.0
         if k == 0:
             T_init = T_pred
-            factors.add(self._first_pose_prior(T_pred, distance))
-            factors.add(
-                make_calibration_prior(
-                    C(0), est.encoder_scale_sigma_rel, np.radians(est.encoder_direction_sigma_deg)
-                )
-            )
-            values.insert(C(0), np.array([1.0, 0.0, 0.0]))
+            add_first_keyframe(factors, values, est, T_pred, distance)
         else:
             T_prev_est = current.atPose3(X(k - 1)).matrix()
             T_rel = invert(self._T_pred[-1]) @ T_pred
-            sig_along = est.encoder_sigma_rel * step + est.encoder_sigma_floor_m
-            sig_lat = est.nonholonomic_sigma_rel * step + est.encoder_sigma_floor_m
-            sig_rot = est.gyro_sigma_rad_per_m * step + est.gyro_sigma_floor_rad
-            T_init = T_prev_est @ T_rel
-            factors.add(
-                make_calibrated_encoder_factor(
-                    X(k - 1), X(k), C(0), T_rel[:3, 3], [sig_along, sig_lat, sig_lat], kernel=est.encoder_kernel
-                )
-            )
-            pair = gtsam.Values()
-            pair.insert(X(k - 1), gtsam.Pose3(T_prev_est))
-            pair.insert(X(k), gtsam.Pose3(T_init))
-            factors.add(make_gyro_factor(X(k - 1), X(k), T_rel[:3, :3], sig_rot, pair))
+            T_init, sig_along = add_wheel_inertial(factors, est, k, T_prev_est, T_rel, step)
             if registration is not None:
                 T_init = self._add_icp(factors, k, registration, T_rel, T_init, sig_along, current)
         up = self._dr.up_in_base(t_ns)
         if up is not None:
-            # the IMU's attitude error is correlated over attitude_correlation_m of travel: spread
-            # one σ over the keyframes in that stretch instead of averaging them as independent
-            n_correlated = est.attitude_correlation_m / max(step, 0.1 * est.keyframe_distance_m)
-            sigma_up = np.radians(est.attitude_sigma_deg) * np.sqrt(max(1.0, n_correlated))
-            factors.add(make_attitude_factor(X(k), up, sigma_up))
+            factors.add(attitude_factor(est, k, up, step))
         values.insert(X(k), gtsam.Pose3(T_init))
         if self._axial is not None:
             for link in self._axial.links(k, axial, distance, T_init, current):
@@ -351,20 +330,6 @@ class PipeSlam:
         if self._work_start is not None:
             self._update_seconds.append(time.perf_counter() - self._work_start)
             self._work_start = None
-
-    def _first_pose_prior(self, T_pred: NDArray[np.float64], distance_m: float) -> gtsam.PriorFactorPose3:
-        """Prior on X(0) at the dead reckoning's pose; the map frame is fixed at the first encoder sample.
-
-        Tangent order ``[rx, ry, rz, tx, ty, tz]`` (base frame): roll and pitch
-        σ the IMU's attitude, yaw ``first_pose_sigma_yaw_deg``, position the
-        encoder's error over the ``distance_m`` already travelled (scale and
-        random part) plus its floor.
-        """
-        est = self._est
-        sig_tilt = np.radians(est.attitude_sigma_deg)
-        sig_t = est.encoder_sigma_floor_m + (est.encoder_scale_sigma_rel + est.encoder_sigma_rel) * abs(distance_m)
-        sigmas = np.array([sig_tilt, sig_tilt, np.radians(est.first_pose_sigma_yaw_deg), sig_t, sig_t, sig_t])
-        return gtsam.PriorFactorPose3(X(0), gtsam.Pose3(T_pred), gtsam.noiseModel.Diagonal.Sigmas(sigmas))
 
     def _add_icp(self, factors, k, registration: Registration, T_rel, T_init, sig_along, current):
         """The front end's registration as an ICP factor on X(k-1), X(k); returns the pose to start from.

@@ -1,0 +1,103 @@
+"""A keyframe's proprioceptive factors: first-pose prior, wheel-inertial odometry, IMU attitude.
+
+Poses are ``T_map_base`` (``X(k)``); the map frame is the dead reckoning's,
+fixed at the first encoder sample. Between consecutive keyframes the dead
+reckoning's relative pose ``T_rel = T_pred(k-1)⁻¹ · T_pred(k)`` gives
+
+* the encoder's translation along the IMU heading, scaled by the encoder's
+  unknown calibration ``C(0)`` = [scale, travel yaw, travel pitch]
+  (:mod:`pipeslam.factors.wheel_calibration`, robust kernel
+  ``estimator.encoder_kernel`` so a slip becomes an outlier), with σ along the
+  travel ``encoder_sigma_rel · s + encoder_sigma_floor_m`` and across it
+  ``nonholonomic_sigma_rel · s + encoder_sigma_floor_m`` over the step ``s`` (m);
+* the IMU's relative rotation ``T_rel[:3, :3]`` with σ
+  ``gyro_sigma_rad_per_m · s + gyro_sigma_floor_rad``
+  (:func:`pipeslam.factors.imu.make_gyro_factor`).
+
+Each keyframe also gets the IMU's gravity direction in the base frame as an
+attitude factor, whose σ is spread over the keyframes within
+``estimator.attitude_correlation_m`` of travel (the attitude error is correlated
+there, so those keyframes must not average it down as independent).
+"""
+
+from __future__ import annotations
+
+import gtsam
+import numpy as np
+from numpy.typing import NDArray
+
+from pipeslam.config import EstimatorConfig
+from pipeslam.factors.imu import make_attitude_factor, make_gyro_factor
+from pipeslam.factors.keys import C, X
+from pipeslam.factors.wheel_calibration import (
+    make_calibrated_encoder_factor,
+    make_calibration_prior,
+)
+
+__all__ = ["add_first_keyframe", "add_wheel_inertial", "attitude_factor", "first_pose_prior"]
+
+
+def first_pose_prior(est: EstimatorConfig, T_pred: NDArray[np.float64], distance_m: float) -> gtsam.PriorFactorPose3:
+    """Prior on X(0) at the dead reckoning's pose; the map frame is fixed at the first encoder sample.
+
+    Tangent order ``[rx, ry, rz, tx, ty, tz]`` (base frame): roll and pitch
+    σ the IMU's attitude, yaw ``first_pose_sigma_yaw_deg``, position the
+    encoder's error over the ``distance_m`` already travelled (scale and
+    random part) plus its floor.
+    """
+    sig_tilt = np.radians(est.attitude_sigma_deg)
+    sig_t = est.encoder_sigma_floor_m + (est.encoder_scale_sigma_rel + est.encoder_sigma_rel) * abs(distance_m)
+    sigmas = np.array([sig_tilt, sig_tilt, np.radians(est.first_pose_sigma_yaw_deg), sig_t, sig_t, sig_t])
+    return gtsam.PriorFactorPose3(X(0), gtsam.Pose3(T_pred), gtsam.noiseModel.Diagonal.Sigmas(sigmas))
+
+
+def add_first_keyframe(
+    factors: gtsam.NonlinearFactorGraph, values: gtsam.Values, est: EstimatorConfig,
+    T_pred: NDArray[np.float64], distance_m: float,
+) -> None:
+    """X(0)'s prior and the wheel calibration ``C(0)``: its prior and its start at [1, 0, 0]."""
+    factors.add(first_pose_prior(est, T_pred, distance_m))
+    factors.add(
+        make_calibration_prior(
+            C(0), est.encoder_scale_sigma_rel, np.radians(est.encoder_direction_sigma_deg)
+        )
+    )
+    values.insert(C(0), np.array([1.0, 0.0, 0.0]))
+
+
+def add_wheel_inertial(
+    factors: gtsam.NonlinearFactorGraph, est: EstimatorConfig, k: int, T_prev_est: NDArray[np.float64],
+    T_rel: NDArray[np.float64], step_m: float,
+) -> tuple[NDArray[np.float64], float]:
+    """Encoder and gyro factors on X(k-1), X(k) over a step of ``step_m``.
+
+    ``T_prev_est`` is X(k-1)'s current estimate ``T_map_base``. Returns X(k)'s
+    dead-reckoned start ``T_prev_est · T_rel`` and the encoder's σ along the travel.
+    """
+    sig_along = est.encoder_sigma_rel * step_m + est.encoder_sigma_floor_m
+    sig_lat = est.nonholonomic_sigma_rel * step_m + est.encoder_sigma_floor_m
+    sig_rot = est.gyro_sigma_rad_per_m * step_m + est.gyro_sigma_floor_rad
+    T_init = T_prev_est @ T_rel
+    factors.add(
+        make_calibrated_encoder_factor(
+            X(k - 1), X(k), C(0), T_rel[:3, 3], [sig_along, sig_lat, sig_lat], kernel=est.encoder_kernel
+        )
+    )
+    pair = gtsam.Values()
+    pair.insert(X(k - 1), gtsam.Pose3(T_prev_est))
+    pair.insert(X(k), gtsam.Pose3(T_init))
+    factors.add(make_gyro_factor(X(k - 1), X(k), T_rel[:3, :3], sig_rot, pair))
+    return T_init, sig_along
+
+
+def attitude_factor(est: EstimatorConfig, k: int, up_base: NDArray[np.float64], step_m: float) -> gtsam.NonlinearFactor:
+    """The IMU's up direction in the base frame as an attitude factor on X(k).
+
+    The IMU's attitude error is correlated over ``attitude_correlation_m`` of
+    travel: one σ is spread over the keyframes in that stretch
+    (``σ = attitude_sigma · √max(1, n)``, ``n = attitude_correlation_m / step``)
+    instead of averaging them as independent.
+    """
+    n_correlated = est.attitude_correlation_m / max(step_m, 0.1 * est.keyframe_distance_m)
+    sigma_up = np.radians(est.attitude_sigma_deg) * np.sqrt(max(1.0, n_correlated))
+    return make_attitude_factor(X(k), up_base, sigma_up)

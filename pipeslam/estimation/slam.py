@@ -32,7 +32,10 @@ the smoother differs, :mod:`pipeslam.estimation.smoother`):
    fitted by a torus and tied to the bend's torus landmark ``B(j)``, ``Q(j)``
    (:mod:`pipeslam.estimation.bends`); with the IMU's heading change the torus
    fixes the arc travelled, so the bend observes the encoder's scale, which no
-   straight pipe does.
+   straight pipe does;
+7. LiDAR only: a keyframe that sees an open pipe end measures its rim, tied to
+   an end landmark ``E(i)`` shared by the consecutive keyframes that see it
+   (:mod:`pipeslam.estimation.pipe_end_landmarks`).
 
 Sensor data waits in a queue until the dead reckoning has reached its time,
 so deskew and keyframe poses never extrapolate.
@@ -63,11 +66,11 @@ from pipeslam.estimation.odometry_factors import (
     add_wheel_inertial,
     attitude_factor,
 )
-from pipeslam.estimation.pipe_end import RimMeasurement, rim_measurement, rim_wall_points
+from pipeslam.estimation.pipe_end import RimMeasurement
+from pipeslam.estimation.pipe_end_landmarks import PipeEnds
 from pipeslam.estimation.ring_keyframes import build_ring_keyframe, start_fit
 from pipeslam.estimation.smoother import make_smoother
-from pipeslam.factors.keys import C, E, R, X
-from pipeslam.factors.pipe_end import make_pipe_end_factor
+from pipeslam.factors.keys import C, R, X
 from pipeslam.frontend.axial_profile import AxialProfile
 from pipeslam.frontend.icp_information import Registration
 from pipeslam.frontend.lidar_preprocess import voxel_downsample
@@ -160,8 +163,7 @@ class PipeSlam:
                 est.icp_information_scale, est.icp_check_keyframes, est.icp_cylinder_blind_only,
                 correlated_keyframes=config.frontend.lidar.local_map_keyframes,
             )
-            self._end: tuple[int, int] | None = None  # (end index, last keyframe that saw it)
-            self._n_ends = 0
+            self._ends = PipeEnds(est, config.frontend.lidar.voxel_m)
             self._axis = AxisFactors(est, config.frontend.lidar)
         elif sensor == "ring":
             from pipeslam.frontend.ring import RingFrontend
@@ -216,18 +218,7 @@ class PipeSlam:
             wall, sigma, self._est.axis_window_m, min_points=self.config.frontend.lidar.fit_min_points,
             floor_rad=np.radians(self._est.axis_sigma_floor_deg), init=self._axis.last_fit,
         )
-        rim = None
-        if self._est.pipe_end and kf.fit is not None and kf.fit.shape == "end":
-            est = self._est
-            rim_points = wall if kf.points_raw_base is None else rim_wall_points(
-                kf.points_raw_base, wall, kf.fit.point_base, kf.fit.direction_base, kf.fit.radius_m,
-                band_m=est.pipe_end_band_rel * kf.fit.radius_m, reach_m=self.config.frontend.lidar.voxel_m,
-            )
-            rim = rim_measurement(
-                rim_points, kf.fit.point_base, kf.fit.direction_base, tail_points=est.pipe_end_tail_points,
-                n_sectors=est.pipe_end_sectors, min_sectors=est.pipe_end_min_sectors,
-                min_points=est.pipe_end_min_points, sigma_floor_m=est.pipe_end_sigma_floor_m,
-            )
+        rim = self._ends.measure(kf, wall)
         raw = kf.points_raw_base if kf.points_raw_base is not None else kf.points_base
         axial = keyframe_profile(raw, kf.fit, self._est) if self._axial is not None else None
         self._add_keyframe(kf.t_ns, wall, sigma, window, map_points, None, registration=kf.registration, rim=rim,
@@ -314,7 +305,7 @@ class PipeSlam:
         self._axis.add(factors, values, stamps, current, k, T_init, fit_points, fit_sigma, distance, n_frames,
                        point_frame)
         if rim is not None:
-            self._add_end(factors, values, stamps, current, k, T_init, rim, distance)
+            self._ends.add(factors, values, stamps, current, k, T_init, rim, distance)
         self._smoother.add(factors, values, stamps)
         self._T_pred.append(T_pred)
         sigma = map_sigma if map_sigma is not None else None
@@ -347,32 +338,6 @@ class PipeSlam:
             log.debug("keyframe %d: ICP disagrees with the encoder by %.1f sigma", k, icp.z)
             return T_init
         return current.atPose3(X(k - 1)).matrix() @ registration.T_target_source
-
-    def _add_end(self, factors, values, stamps, current, k, T_init, rim: RimMeasurement, distance) -> None:
-        """The rim seen from X(k) as a pipe-end factor (:mod:`pipeslam.factors.pipe_end`).
-
-        Consecutive keyframes share one end landmark ``E(i)`` while their rims
-        (at the poses' current estimates) stay within ``estimator.pipe_end_gate_m``
-        of it along the axis; a gap in the sightings or a rim elsewhere starts a new one.
-        """
-        est = self._est
-        q_map = T_init[:3, :3] @ rim.q_base + T_init[:3, 3]
-        d_map = T_init[:3, :3] @ rim.direction_base
-        end = self._end
-        if end is not None and end[1] == k - 1 and current.exists(E(end[0])):
-            gap = float(d_map @ (q_map - np.asarray(current.atVector(E(end[0])))))
-            if abs(gap) > est.pipe_end_gate_m:
-                end = None
-        else:
-            end = None
-        if end is None:
-            end = (self._n_ends, k)
-            self._n_ends += 1
-            values.insert(E(end[0]), q_map)
-        self._end = (end[0], k)
-        factors.add(make_pipe_end_factor(X(k), E(end[0]), rim.q_base, rim.direction_base, rim.sigma_axial_m,
-                                         est.pipe_end_sigma_cross_m))
-        stamps[E(end[0])] = distance
 
     # --- output ----------------------------------------------------------------
     def finish(self) -> RunProducts:

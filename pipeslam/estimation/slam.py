@@ -60,6 +60,7 @@ from pipeslam.estimation.axis_factors import AxisFactors
 from pipeslam.estimation.axis_window import straight_window
 from pipeslam.estimation.bends import BendTracker
 from pipeslam.estimation.deadreckoning import DeadReckoning
+from pipeslam.estimation.keyframe_store import Keyframe, place_map, weak_information
 from pipeslam.estimation.lidar_icp import IcpCheck
 from pipeslam.estimation.odometry_factors import (
     add_first_keyframe,
@@ -95,30 +96,6 @@ class PoseUpdate:
 
 
 @dataclass(slots=True)
-class _Keyframe:
-    """A keyframe's map points, kept compact until :meth:`PipeSlam.finish` places them.
-
-    ``points_base`` (n, 3) is stored as float32 in the keyframe's own base
-    frame, where every point lies within the sensor's range of the origin
-    (a few metres at most), so rounding stays below ~1e-7 m per metre of
-    range (float32's 2⁻²⁴ relative precision); ``sigma_m`` (n,) float32.
-    A 1 km ring mission holds ~2·10⁷ map points: 16 instead of 32 bytes each.
-    """
-
-    index: int
-    t_ns: int
-    distance_m: float
-    points_base: NDArray[np.float32] | NDArray[np.float64]  # float32 once stored
-    sigma_m: NDArray[np.float32] | NDArray[np.float64] | None
-    info_eigenvalues: NDArray[np.float64] | None = None
-
-    def __post_init__(self) -> None:
-        self.points_base = np.asarray(self.points_base, dtype=np.float32)
-        if self.sigma_m is not None:
-            self.sigma_m = np.asarray(self.sigma_m, dtype=np.float32)
-
-
-@dataclass(slots=True)
 class _RingBucket:
     """The raw ring frames of the keyframe being collected (processed as one batch when it closes),
     and the encoder distance at the first of them (fixed once the dead reckoning has reached it)."""
@@ -148,7 +125,7 @@ class PipeSlam:
         self._est = est
         self._dr = DeadReckoning(config.imu.extrinsic.T_base_sensor)
         self._smoother = make_smoother(mode, est.online_lag_m)
-        self._keyframes: list[_Keyframe] = []
+        self._keyframes: list[Keyframe] = []
         self._pending: deque[LidarScan | RingFrame] = deque()
         self._T_pred: list[NDArray[np.float64]] = []
         self._updates: list[PoseUpdate] = []
@@ -310,7 +287,7 @@ class PipeSlam:
         self._T_pred.append(T_pred)
         sigma = map_sigma if map_sigma is not None else None
         eigenvalues = None if registration is None else registration.eigenvalues
-        self._keyframes.append(_Keyframe(k, t_ns, distance, map_points_base, sigma, eigenvalues))
+        self._keyframes.append(Keyframe(k, t_ns, distance, map_points_base, sigma, eigenvalues))
         estimate = self._smoother.current()
         T_now = estimate.atPose3(X(k)).matrix()
         self._axis.pieces.remember(estimate)
@@ -358,7 +335,7 @@ class PipeSlam:
         T = np.stack([result.poses[key] for key in keys])
         cov = np.stack([result.covariances[key] for key in keys])
         t = np.array([kf.t_ns for kf in self._keyframes], dtype=np.int64)
-        points_map, point_sigma, pose_index = self._place_map(T)
+        points_map, point_sigma, pose_index = place_map(self._keyframes, T)
         release_free_memory()  # the last keyframes' small arrays, freed, would stay resident
         self._axis.pieces.remember(result.values)
         shared = self._est.radius_sigma_systematic_m ** 2  # a mission-wide bias no keyframe count averages away
@@ -372,37 +349,6 @@ class PipeSlam:
             method="pipeslam", mode=self.mode, sensor=self.sensor,  # type: ignore[arg-type]
             trajectory=Trajectory(t, T, cov), points_map=points_map,
             point_sigma_m=point_sigma, point_pose_index=pose_index, pieces=pieces,
-            weak_information=self._weak_information(),
+            weak_information=weak_information(self._keyframes),
             keyframe_update_s=np.asarray(self._update_seconds),
         )
-
-    def _place_map(
-        self, T_map_base: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], NDArray[np.float32] | None, NDArray[np.int64]]:
-        """Every keyframe's points in the map frame, ``p_map = T_map_base[k] · p_base``.
-
-        Returns ``points_map`` (N, 3) float64, ``point_sigma_m`` (N,) float32
-        (None unless every keyframe has σ) and ``point_pose_index`` (N,), in
-        keyframe order.  Each keyframe's compact copy is released once placed,
-        so the map is never held twice.
-        """
-        counts = np.array([len(kf.points_base) for kf in self._keyframes], dtype=np.int64)
-        ends = np.cumsum(counts)
-        points_map = np.empty((int(ends[-1]), 3))
-        with_sigma = all(kf.sigma_m is not None for kf in self._keyframes)
-        sigma = np.empty(len(points_map), dtype=np.float32) if with_sigma else None
-        for i, kf in enumerate(self._keyframes):
-            lo, hi = ends[i] - counts[i], ends[i]
-            points_map[lo:hi] = kf.points_base @ T_map_base[i, :3, :3].T + T_map_base[i, :3, 3]
-            if sigma is not None:
-                sigma[lo:hi] = kf.sigma_m
-            kf.points_base, kf.sigma_m = np.zeros((0, 3), np.float32), None
-            if i % 1024 == 1023:  # hand the freed copies back as we go: the peak is one map, not two
-                release_free_memory()
-        return points_map, sigma, np.repeat(np.arange(len(counts), dtype=np.int64), counts)
-
-    def _weak_information(self) -> NDArray[np.float64] | None:
-        rows = [kf.info_eigenvalues for kf in self._keyframes]
-        if not any(r is not None for r in rows):
-            return None
-        return np.stack([r if r is not None else np.full(6, np.nan) for r in rows])

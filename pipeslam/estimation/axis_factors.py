@@ -102,8 +102,20 @@ class AxisFactors:
         self._candidate: _LineFit | None = None
         self._last_axis_map: tuple[NDArray[np.float64], NDArray[np.float64], float] | None = None
 
-    def add(self, factors, values, stamps, current, k, T_init, points, sigma, distance, n_frames,
-            point_frame=None) -> None:
+    def add(
+        self,
+        factors: gtsam.NonlinearFactorGraph,
+        values: gtsam.Values,
+        stamps: dict[int, float],
+        current: gtsam.Values,
+        k: int,
+        T_init: NDArray[np.float64],
+        points: NDArray[np.float64],
+        sigma: NDArray[np.float64],
+        distance: float,
+        n_frames: int,
+        point_frame: NDArray[np.int64] | None = None,
+    ) -> None:
         """Fit the keyframe's wall ``points`` (base frame) and add its factors on X(k), A(j), R(j).
 
         ``T_init`` is X(k)'s starting pose ``T_map_base``; ``current`` the

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+import gtsam
 import numpy as np
 from numpy.typing import NDArray
 
@@ -69,7 +70,17 @@ class PipeEnds:
             min_points=est.pipe_end_min_points, sigma_floor_m=est.pipe_end_sigma_floor_m,
         )
 
-    def add(self, factors, values, stamps, current, k, T_init, rim: RimMeasurement, distance) -> None:
+    def add(
+        self,
+        factors: gtsam.NonlinearFactorGraph,
+        values: gtsam.Values,
+        stamps: dict[int, float],
+        current: gtsam.Values,
+        k: int,
+        T_init: NDArray[np.float64],
+        rim: RimMeasurement,
+        distance: float,
+    ) -> None:
         """The rim seen from X(k) as a pipe-end factor (:mod:`pipeslam.factors.pipe_end`).
 
         Consecutive keyframes share one end landmark ``E(i)`` while their rims

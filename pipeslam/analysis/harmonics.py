@@ -83,7 +83,12 @@ def group_order(groups: IntArray, n_groups: int) -> IntArray:
 
 
 def group_median(
-    values: FloatArray, groups: IntArray, n_groups: int, order: IntArray | None = None
+    values: FloatArray,
+    groups: IntArray,
+    n_groups: int,
+    order: IntArray | None = None,
+    *,
+    grouped: bool = False,
 ) -> FloatArray:
     """Median of ``values`` (N,) within each group id of ``groups`` (N,) in [0, n_groups); NaN if empty.
 
@@ -92,7 +97,8 @@ def group_median(
     radix sort) and each group's two middle order statistics are selected
     (``np.partition``, linear time).  Many small groups (grid cells): one sort
     by (group, value).  Both give the same order statistics, so the same medians.
-    ``order``, if given, is :func:`group_order` of ``groups`` (used by the first way only).
+    ``order``, if given, is :func:`group_order` of ``groups`` (used by the first way only);
+    ``grouped`` says ``groups`` is already non-decreasing (the first way then skips the reordering).
     """
     out = np.full(n_groups, np.nan)
     if values.size == 0:
@@ -102,7 +108,10 @@ def group_median(
     starts = np.cumsum(counts) - counts
     has = counts > 0
     if np.count_nonzero(has) * _SELECT_MIN_MEAN <= n:
-        v = values[group_order(groups, n_groups) if order is None else order]
+        if grouped:
+            v = values
+        else:
+            v = values[group_order(groups, n_groups) if order is None else order]
         for g in np.flatnonzero(has):
             c, s0 = int(counts[g]), int(starts[g])
             lo, hi = (c - 1) // 2, c // 2
@@ -166,7 +175,16 @@ def fit_harmonics(
     n_valid = np.bincount(idx[valid], minlength=n_slices)
     typical = np.median(n_valid[n_valid > 0]) if np.any(n_valid > 0) else 0.0
     supported = (n_valid >= 0.35 * typical) & (sectors >= min_sectors)
-    A = design_matrix(theta_rad, order)
+    # every per-point array below is in slice order (a stable sort: each slice's points keep
+    # their order, so every per-slice sum adds the same values in the same order as unsorted),
+    # each slice one contiguous segment for np.add.reduceat; the weights are put back at the end
+    slice_order = group_order(idx, n_slices)
+    idx, valid = idx[slice_order], valid[slice_order]
+    rho = rho_m[slice_order]
+    A = design_matrix(theta_rad[slice_order], order)  # (N, 2K+1)
+    per_slice = np.bincount(idx, minlength=n_slices)
+    seen = per_slice > 0
+    starts = (np.cumsum(per_slice) - per_slice)[seen]
     w = valid.astype(float)
     coeffs = np.full((n_slices, n_par), np.nan)
     cov = np.full((n_slices, n_par, n_par), np.nan)
@@ -175,24 +193,19 @@ def fit_harmonics(
     iu, ju = np.triu_indices(n_par)
     # the per-point products of the normal equations, one contiguous row per term:
     # Aᵢ·Aⱼ (upper triangle) then Aᵢ·ρ; each round only reweights them
-    # in slice order, so that each slice's sums are one contiguous np.add.reduceat segment
-    slice_order = group_order(idx, n_slices)
-    per_slice = np.bincount(idx, minlength=n_slices)
-    seen = per_slice > 0
-    starts = (np.cumsum(per_slice) - per_slice)[seen]
-    A_sorted = A[slice_order].T.copy()  # (2K+1, N), one contiguous row per column of A
+    A_rows = A.T.copy()  # (2K+1, N), one contiguous row per column of A
     n_tri = len(iu)
     terms = np.empty((n_tri + n_par, len(idx)))  # filled row by row: no temporaries of this size
     for row, (i, j) in enumerate(zip(iu, ju, strict=True)):
-        np.multiply(A_sorted[i], A_sorted[j], out=terms[row])
-    np.multiply(A_sorted, np.nan_to_num(rho_m)[slice_order], out=terms[n_tri:])
-    del A_sorted
+        np.multiply(A_rows[i], A_rows[j], out=terms[row])
+    np.multiply(A_rows, np.nan_to_num(rho), out=terms[n_tri:])
+    del A_rows
     weighted = np.empty_like(terms)
-    valid_order = group_order(idx[valid], n_slices)  # the median's groups are the same every round
+    valid_idx = idx[valid]  # the median's groups, already in group order, the same every round
     for it in range(iterations + 1):
         N = np.zeros((n_slices, n_par, n_par))
         sums = np.zeros((n_slices, len(terms)))
-        np.multiply(terms, w[slice_order], out=weighted)
+        np.multiply(terms, w, out=weighted)
         sums[seen] = np.add.reduceat(weighted, starts, axis=1).T
         N[:, iu, ju] = sums[:, :n_tri]
         N[:, ju, iu] = sums[:, :n_tri]
@@ -203,9 +216,9 @@ def fit_harmonics(
         coeffs[:] = np.nan
         if np.any(ok):
             coeffs[ok] = np.linalg.solve(N[ok], b[ok][..., None])[..., 0]
-        resid = rho_m - np.einsum("ij,ij->i", A, np.nan_to_num(coeffs)[idx])
-        resid = np.where(valid & ok[idx], resid, np.nan)
-        scale = _MAD * group_median(np.abs(resid[valid]), idx[valid], n_slices, valid_order)
+        resid = rho - np.einsum("ij,ij->i", A, np.repeat(np.nan_to_num(coeffs), per_slice, axis=0))
+        resid = np.where(valid & np.repeat(ok, per_slice), resid, np.nan)
+        scale = _MAD * group_median(np.abs(resid[valid]), valid_idx, n_slices, grouped=True)
         if it == iterations:
             w_sum = np.bincount(idx, weights=w, minlength=n_slices)
             r2 = np.bincount(idx, weights=w * np.nan_to_num(resid) ** 2, minlength=n_slices)
@@ -217,7 +230,9 @@ def fit_harmonics(
             break
         typical = float(np.nanmedian(scale)) if np.any(np.isfinite(scale)) else np.inf
         capped = np.minimum(scale, 2.0 * typical)  # a slice full of defect is not noisier
-        u = resid / (_TUKEY_C * np.maximum(capped[idx], 1e-6))
+        u = resid / (_TUKEY_C * np.repeat(np.maximum(capped, 1e-6), per_slice))
         w = np.where(np.abs(u) < 1.0, (1.0 - u**2) ** 2, 0.0)
         w = np.where(valid & np.isfinite(w), w, 0.0)
-    return HarmonicFit(coeffs=coeffs, cov=cov, scale=scale, count=count, weights=w)
+    weights = np.empty_like(w)
+    weights[slice_order] = w
+    return HarmonicFit(coeffs=coeffs, cov=cov, scale=scale, count=count, weights=weights)

@@ -23,6 +23,9 @@ def test_group_median_matches_numpy(n_used):
         inside = values[groups == g]
         assert med[g] == np.median(inside) if inside.size else np.isnan(med[g])
     assert np.isnan(med[n_used]) and np.isnan(med[n_used + 1])
+    order = np.argsort(groups, kind="stable")  # already grouped: the same medians, unreordered
+    grouped = group_median(values[order], groups[order], n_used + 2, grouped=True)
+    np.testing.assert_array_equal(grouped, med)
 
 
 def test_harmonics_recover_exact_coefficients_and_reject_outliers():

@@ -13,6 +13,7 @@ import io
 from typing import cast
 
 import numpy as np
+from matplotlib import rcParams
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Ellipse
@@ -39,6 +40,18 @@ _KIND_COLOURS = {
     "bend": "tab:green",
     "end": "black",
 }
+
+
+def _disc_area(s_pt2: float) -> float:
+    """Area (pt²) of an unstroked disc covering what a default scatter dot of area ``s_pt2`` covers.
+
+    A default scatter dot of area ``s`` is a disc of diameter √s stroked with a
+    face-coloured edge ``patch.linewidth`` wide (half of it outside), so it
+    covers a disc of diameter √s + linewidth; filling that disc without the
+    stroke draws the same picture (0.3 of 255 mean pixel difference on a lab
+    map's 30 000 dots) in half Agg's time.
+    """
+    return float((np.sqrt(s_pt2) + rcParams["patch.linewidth"]) ** 2)
 
 
 def _png(fig: Figure) -> str:
@@ -109,7 +122,14 @@ def plot_plan_side(run: RunFiles, colormap: str, range_m: float) -> str:
         (a2, (s_pts, xyz[:, 2]), ("chainage [m]", "z [m]")),
     ):
         sc = ax.scatter(
-            u, v, c=dev * 1000, s=0.5, cmap=cmap, vmin=-range_m * 1000, vmax=range_m * 1000
+            u,
+            v,
+            c=dev * 1000,
+            s=_disc_area(0.5),
+            linewidths=0,
+            cmap=cmap,
+            vmin=-range_m * 1000,
+            vmax=range_m * 1000,
         )
         ax.set_xlabel(label[0])
         ax.set_ylabel(label[1])
@@ -234,7 +254,8 @@ def plot_sections(run: RunFiles) -> str | None:
         ax.scatter(
             np.radians(w["section_clock_deg"][sel]),
             w["section_rho_m"][sel] * 1000,
-            s=0.8,
+            s=_disc_area(0.8),
+            linewidths=0,
             color="tab:blue",
         )
         ref = w["section_reference_m"][k] * 1000

@@ -94,8 +94,9 @@ def group_median(
 
     Few large groups (a mean of at least ``_SELECT_MIN_MEAN`` values each,
     e.g. the slices of a wall fit): the values are ordered by group once (a
-    radix sort) and each group's two middle order statistics are selected
-    (``np.partition``, linear time).  Many small groups (grid cells): one sort
+    radix sort) and each group's upper middle order statistic is selected
+    (``np.partition``, linear time), the lower one being the largest value left
+    of it.  Many small groups (grid cells): one sort
     by (group, value).  Both give the same order statistics, so the same medians.
     ``order``, if given, is :func:`group_order` of ``groups`` (used by the first way only);
     ``grouped`` says ``groups`` is already non-decreasing (the first way then skips the reordering).
@@ -115,8 +116,9 @@ def group_median(
         for g in np.flatnonzero(has):
             c, s0 = int(counts[g]), int(starts[g])
             lo, hi = (c - 1) // 2, c // 2
-            part = np.partition(v[s0 : s0 + c], (lo, hi))
-            out[g] = 0.5 * (part[lo] + part[hi])
+            part = np.partition(v[s0 : s0 + c], hi)  # one kth: 5x faster than (lo, hi)
+            below = part[:hi].max() if lo < hi else part[hi]  # the lo-th: the largest below hi
+            out[g] = 0.5 * (below + part[hi])
         return out
     # sort by (group, value) as one int64 key: group · N + the value's rank (4x faster than
     # lexsort; equal values may swap ranks, which leaves every median unchanged)

@@ -34,7 +34,13 @@ wall does not: the excess of the points seen from *quiet* view distances
 views (p of 10–20 % at 0.2–0.45 m, and varying along the pipe) can pile up an
 excess by themselves: sewer-32's false joint at 9.06 m scored 0.044 from them
 while no view from 0.5 m on saw an outward point there (quiet excess −0.002;
-its real joints 0.03–0.18).  A
+its real joints 0.03–0.18).  Quiet views are also near ones: a ray from a
+sensor near the axis meets the wall at slope R/d, so over a gap of width g it
+reaches depth g·R/d at most, and a view farther than d_max = ``joint_max_length_m``
+· R / t (1.8 m in a 30 cm sewer) sees no gap past t at all; its outward points
+there are its pose's attitude error over the long lever (0.085° is 3.4 mm at
+2.3 m), and sewer-92's false joint at 9.09 m took its quiet excess (0.024)
+from views 2.2–2.5 m back that put the clean wall outward at 0–90° of clock.  A
 joint is seen stepping out from several poses; one view's pile, however large,
 then adds nothing.  Windows seen from fewer than ``_MIN_VIEWS`` views keep f
 where that is how the map was seen (the median window has fewer views: a ring
@@ -82,6 +88,7 @@ def detect_joints(
     span_m: tuple[float, float],
     cfg: AnalysisConfig,
     view_chainage_m: FloatArray | None = None,
+    wall_radius_m: float | None = None,
 ) -> list[Anomaly]:
     """Joint gaps along the pipe (see module docstring).
 
@@ -89,7 +96,8 @@ def detect_joints(
     m with + into the pipe); ``point_sigma_m`` the robust spread of single
     points' deviations (m); ``span_m`` the surveyed chainage range;
     ``view_chainage_m`` (N,) or None: the chainage of the pose each point was
-    seen from (m).
+    seen from (m); ``wall_radius_m`` the pipe's radius (m), which bounds the view distances
+    that can see into a gap (None: every view distance counts).
     """
     step = cfg.joint_bin_m
     ok = np.isfinite(deviation_m)
@@ -97,7 +105,8 @@ def detect_joints(
     s0 = float(np.floor(s.min() / step) * step)
     n = int(np.floor((s.max() - s0) / step)) + 1
     ring = np.floor((s - s0) / step).astype(np.int64)
-    out = dev < -max(3.0 * point_sigma_m, 0.1 * cfg.detect_depth_m)
+    threshold = max(3.0 * point_sigma_m, 0.1 * cfg.detect_depth_m)
+    out = dev < -threshold
     total = np.bincount(ring, minlength=n + 1).astype(float)
     n_out = np.bincount(ring, weights=out.astype(float), minlength=n + 1)
     # outward points in a window of two rings per mean ring count: a gap split by a ring edge counts fully
@@ -117,8 +126,12 @@ def detect_joints(
     joint = frac >= cfg.joint_min_fraction
     details = {"outward_fraction": frac}
     if view_chainage_m is not None:
+        # the farthest view that can see a gap of joint_max_length_m past the threshold
+        max_view = (
+            np.inf if wall_radius_m is None else cfg.joint_max_length_m * wall_radius_m / threshold
+        )
         excess, n_views, quiet = _view_excess(
-            ring, n, out, s, view_chainage_m[ok], cfg.joint_view_cell_m
+            ring, n, out, s, view_chainage_m[ok], cfg.joint_view_cell_m, max_view
         )
         # above the local background (the median over ±2.5 joint lengths): a broad rise is no joint
         excess = excess - median_filter(excess, size=2 * half + 1, mode="nearest")
@@ -187,11 +200,12 @@ def _view_excess(
     s: FloatArray,
     s_view: FloatArray,
     cell_m: float,
+    max_view_m: float,
 ) -> tuple[FloatArray, NDArray[np.int64], FloatArray]:
     """Per window k (rings k, k + 1): the outward excess over p(view distance) with the
     view adding most left out, per mean ring count of the rest; the views seeing it; and
-    the excess of the points seen from quiet distances (p(d) ≤ ``_QUIET_RATE``) alone,
-    per their mean ring count (NaN where no such point)."""
+    the excess of the points seen from quiet distances (p(d) ≤ ``_QUIET_RATE``, |d| ≤
+    ``max_view_m``) alone, per their mean ring count (NaN where no such point)."""
     d_bin = np.floor((s - s_view) / _VIEW_BIN_M).astype(np.int64)
     d_bin -= d_bin.min()
     n_d = int(d_bin.max()) + 1
@@ -205,7 +219,7 @@ def _view_excess(
     rate = np.full(n_d, float(n_out.sum() / count.sum()))  # bins no stretch fills: the mean rate
     rate[seen] = np.nanmedian(share[:, seen], axis=0)
     excess = out - rate[d_bin]
-    quiet = rate[d_bin] <= _QUIET_RATE
+    quiet = (rate[d_bin] <= _QUIET_RATE) & (np.abs(s - s_view) <= max_view_m)
     q_window = np.concatenate([ring[quiet], ring[quiet] - 1])
     q_keep = (q_window >= 0) & (q_window < n)
     q_sum = np.bincount(q_window[q_keep], weights=np.tile(excess[quiet], 2)[q_keep], minlength=n)

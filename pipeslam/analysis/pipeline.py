@@ -200,6 +200,7 @@ def analyze(products: RunProducts, config: PipeslamConfig) -> PipeAnalysis:
         None  # each point's viewing pose, as chainage: a standstill's pile is one view
         if products.point_pose_index is None
         else project_points(cl, positions).chainage_m[products.point_pose_index],
+        float(np.nanmedian(sections.fit.coeffs[:, 0])),  # the wall's mean radius
     )
     openings = [(a.start_m, a.end_m) for a in wall if a.kind == "junction"]
     joints = [

@@ -195,6 +195,36 @@ def test_an_excess_only_near_grazing_views_show_is_no_joint():
     assert found[0].details["quiet_excess"] >= 0.1
 
 
+def test_far_views_cannot_see_into_a_gap_and_give_no_quiet_excess():
+    """sewer-92's false joint at 9.09 m: near, grazing views gave its excess, and views
+    2.2-2.5 m back gave its quiet excess by putting the clean wall outward at 0-90° of clock
+    (their attitude error over the long lever).  A ray from d away meets the wall at slope R/d
+    and reaches at most 4 cm · 0.15 / d into a 4 cm gap: past the 3 mm threshold only from
+    d ≤ 2 m.  Here such far views (3 poses 2.1-3.3 m back, 20000 points each) put 2.20 … 2.21 m
+    outward at 0-90°, four near views (0.30-0.48 m) put it outward all round: without the pipe's
+    radius that is a joint, with it only the real gap at 4.50 m is."""
+    cfg = PipeslamConfig().analysis
+    rng = np.random.default_rng(9)
+    s, clock, dev, view = _near_biased_wall(rng)
+    near_view = np.repeat([1.72, 1.78, 1.84, 1.90], 750)
+    s_near = rng.uniform(2.20, 2.21, len(near_view))
+    dev_near = rng.normal(0.0, 0.001, len(near_view)) - 0.006 * (rng.random(len(near_view)) < 0.6)
+    far_view = np.repeat([-0.3, -0.2, -0.1], 20_000)
+    s_far = rng.uniform(2.0, 3.0, len(far_view))
+    clock_far = rng.uniform(0.0, 360.0, len(far_view))
+    dev_far = rng.normal(0.0, 0.001, len(far_view))
+    dev_far[(s_far >= 2.20) & (s_far < 2.21) & (clock_far < 90.0)] -= 0.006
+    s = np.concatenate([s, s_near, s_far])
+    view = np.concatenate([view, near_view, far_view])
+    clock = np.concatenate([clock, rng.uniform(0.0, 360.0, len(near_view)), clock_far])
+    dev = np.concatenate([dev, dev_near, dev_far])
+    unbounded = detect_joints(s, clock, dev, 0.001, (0.0, 6.0), cfg, view)
+    assert sorted(round(j.chainage_m, 1) for j in unbounded) == [2.2, 4.5]
+    found = detect_joints(s, clock, dev, 0.001, (0.0, 6.0), cfg, view, wall_radius_m=0.15)
+    assert len(found) == 1 and found[0].chainage_m == pytest.approx(4.505, abs=0.01)
+    assert found[0].details["quiet_excess"] >= 0.1
+
+
 def _ring_wall(rng: np.random.Generator, gap_at: float | None) -> tuple[np.ndarray, ...]:
     """A laser ring's wall on 0 … 2 m: 1080 points per cm (rings of 360 every 3.3 mm, their
     chainage spread by the keyframes' speeds), σ = 0.25 mm.  A 4.5 mm × 4 mm sleeve gap at

@@ -13,6 +13,8 @@
      "ovality": {"pieces": [{"index", "start_m", "end_m", "true_ovality", "profile_ovality",
                              "profile_error_pp", "segment_ovality", "segment_error_pp"}],
                  "oval_max_error_pp", "tolerance_pp", "passed"},
+     "profile": {"slices", "error_mean_m", "error_rmse_m", "sigma_median_m", "rms_z",
+                 "within_2sigma"} | null,
      "anomalies": {"precision", "recall", "f1", "tolerance_m", "true", "reported", "matched",
                    "chainage_rmse_m", "clock_rmse_deg", "depth_rmse_m", "matches": [...],
                    "missed": [...], "false": [...], "per_kind": {...}, "ends": {...} | null,
@@ -41,6 +43,7 @@ from pipeslam.evaluation.consistency import nees
 from pipeslam.evaluation.diameter import diameter_errors
 from pipeslam.evaluation.inputs import read_profile, read_run, read_truth
 from pipeslam.evaluation.ovality import ovality_errors
+from pipeslam.evaluation.profile import profile_consistency
 from pipeslam.evaluation.trajectory import trajectory_errors
 from pipeslam.types import Trajectory
 
@@ -75,7 +78,9 @@ def evaluate_run(
         :func:`~pipeslam.evaluation.trajectory.trajectory_errors`),
         ``diameter`` (:func:`~pipeslam.evaluation.diameter.diameter_errors`),
         ``ovality`` (:func:`~pipeslam.evaluation.ovality.ovality_errors`, from
-        profile.csv when the run has one),
+        profile.csv when the run has one), ``profile``
+        (:func:`~pipeslam.evaluation.profile.profile_consistency`: the clean
+        slices' diameter errors in their own σ; null without profile.csv),
         ``anomalies`` (:func:`~pipeslam.evaluation.anomalies.match_anomalies`
         at ``anomaly_tolerance_m``, with ``issue_check``:
         :func:`~pipeslam.evaluation.anomalies.tolerance_check` at 5 cm, 20°,
@@ -139,6 +144,7 @@ def evaluate_run(
         "trajectory": trajectory,
         "diameter": diameter,
         "ovality": ovality,
+        "profile": profile_consistency(profile, truth["pieces"], truth["anomalies"]),
         "anomalies": anomalies,
         "consistency": consistency,
         "notes": notes,

@@ -64,6 +64,17 @@ def _ovality_rows(ov: dict[str, Any] | None) -> list[tuple[str, str]]:
     return [("oval pieces' ovality error", f"{worst} ({verdict} {ov['tolerance_pp']:.1f} pp)")]
 
 
+def _profile_rows(prof: dict[str, Any] | None) -> list[tuple[str, str]]:
+    if prof is None or not prof["slices"]:
+        return []
+    return [
+        (
+            "profile slices within ±2σ",
+            f"{100 * prof['within_2sigma']:.0f}% of {prof['slices']} (rms z {prof['rms_z']:.2f})",
+        )
+    ]
+
+
 def _nees_rows(cons: dict[str, Any] | None) -> list[tuple[str, str]]:
     if cons is None:
         return [("NEES", "n/a (no covariance.npz)")]
@@ -83,6 +94,7 @@ def summary_rows(result: dict[str, Any]) -> list[tuple[str, str]]:
         *_trajectory_rows(result["trajectory"]),
         *_diameter_rows(result["diameter"]),
         *_ovality_rows(result.get("ovality")),
+        *_profile_rows(result.get("profile")),
         *_anomaly_rows(result["anomalies"]),
         *_nees_rows(result["consistency"]),
     ]

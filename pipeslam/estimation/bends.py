@@ -9,7 +9,15 @@ starts at the first fit (its frame in the map ``T_map_base · T_base_bend``,
 the rotation about its normal fixed by a gauge prior).  A keyframe joining a
 bend is fitted with the bend's radii kept; one that this torus does not
 describe (its ring reaching past the bend's end) adds nothing, and no new
-bend starts within ``_MAX_GAP`` keyframes of the last one.
+bend starts within ``_MAX_GAP`` keyframes of the last one.  A bend starts only
+where its first keyframe shows the pipe curving: the torus's centre circle must
+bow by at least ``_MIN_SAGITTA_SIGMAS`` point sigmas over the keyframe's arc
+(its sagitta).  A keyframe that misfits a cylinder for another reason (a joint
+gap, debris) can fit a nearly straight torus: on a straight 200 mm pipe a joint
+at 41.7 m gave c = 1.84 m over a 44 mm arc, a sagitta of 0.13 mm against
+0.44 mm of point noise, and that lone landmark's curvature and plane, which no
+further keyframe observed, made the online smoother's system indeterminate once
+the keyframe left its window (pirate's elbow: 15–30 mm, 50–100 σ).
 
 A point's noise in the fit is ``σ'ᵢ = √(σᵢ² + σ_j²)``: its wall-normal σᵢ and
 the keyframe's frame misregistration σ_j (``estimator.keyframe_jitter_m``,
@@ -45,6 +53,7 @@ FloatArray = NDArray[np.float64]
 _MAX_GAP = 3
 _FIT_POINTS = 600
 _GAUGE_SIGMA_RAD = 0.1
+_MIN_SAGITTA_SIGMAS = 3.0  # a new bend's first keyframe must show the pipe curving by this many σ
 
 
 @dataclass(slots=True)
@@ -105,8 +114,13 @@ class BendTracker:
             log.debug("keyframe %d: no torus factor (misfit %s of the point noise)", k,
                       "-" if fit is None else f"{fit.sigma0_m / noise:.1f}")
             return False
-        log.debug("keyframe %d at %.3f m: torus c %.1f mm r %.2f mm, misfit %.2f", k, distance_m,
-                  1e3 * fit.bend_radius_m, 1e3 * fit.radius_m, fit.sigma0_m / noise)
+        log.debug("keyframe %d at %.3f m: torus c %.1f mm r %.2f mm, misfit %.2f, sagitta %.2f", k,
+                  distance_m, 1e3 * fit.bend_radius_m, 1e3 * fit.radius_m, fit.sigma0_m / noise,
+                  fit.sagitta_m / noise)
+        if bend is None and fit.sagitta_m < _MIN_SAGITTA_SIGMAS * noise:
+            log.debug("keyframe %d: no bend (the torus bows %.2f of the point noise)", k,
+                      fit.sagitta_m / noise)
+            return False
         if bend is None:
             bend = _Bend(self.n_bends, k)
             self.n_bends += 1

@@ -67,7 +67,12 @@ def _isam2_params(relinearize_skip: int) -> gtsam.ISAM2Params:
 
 
 def _wrap(err: RuntimeError, what: str) -> EstimationError:
-    return EstimationError(f"{what}: {err} (a direction the data leaves unconstrained needs a factor)")
+    """One line: gtsam's own message runs over a dozen lines (what it is, then a user-guide link)."""
+    text = " ".join(str(err).split())
+    cut = text.find(" Thrown when")
+    return EstimationError(
+        f"{what}: {text if cut < 0 else text[:cut]} (a direction the data leaves unconstrained needs a factor)"
+    )
 
 
 def _is_pose(key: int) -> bool:
@@ -139,7 +144,10 @@ class OnlineSmoother:
             self._smoother.update(factors, initial, timestamps)
         except RuntimeError as err:
             raise _wrap(err, "smoother update") from err
-        self._estimate = self._smoother.calculateEstimate()
+        try:
+            self._estimate = self._smoother.calculateEstimate()
+        except RuntimeError as err:
+            raise _wrap(err, "smoother estimate") from err
         self.history.insert_or_assign(self._estimate)
 
     def _finalise(self, leaving: Callable[[float], bool]) -> None:

@@ -37,13 +37,17 @@ _RADIUS_TOL_REL = 0.02  # a bend keeps the pipe's radius: a fit straying further
 @dataclass(frozen=True, slots=True)
 class TorusFit:
     """``T_base_bend`` (4, 4); ``bend_radius_m`` c, ``radius_m`` r; ``sigma0_m`` the robust
-    residual scale (1.4826·MAD); ``inliers`` (N,) points within 3 σ0 of the surface."""
+    residual scale (1.4826·MAD); ``inliers`` (N,) points within 3 σ0 of the surface;
+    ``sagitta_m`` how far the bend's centre circle bows over the arc Δφ the inliers span
+    about the bend's normal (1st to 99th percentile), c·(1 − cos(Δφ/2)): how much the
+    points show the pipe curving at all (a straight pipe's is 0)."""
 
     T_base_bend: FloatArray
     bend_radius_m: float
     radius_m: float
     sigma0_m: float
     inliers: NDArray[np.bool_]
+    sagitta_m: float
 
 
 def _frame(centre: FloatArray, normal: FloatArray) -> FloatArray:
@@ -128,8 +132,21 @@ def _fit_from(
     n = n0 + x[3] * e1 + x[4] * e2
     res = residuals(sol.x)
     sigma0 = float(1.4826 * np.median(np.abs(res - np.median(res))))
-    fit = TorusFit(_frame(x[:3], n), float(x[5]), float(x[6]), sigma0, np.abs(res) <= 3.0 * max(sigma0, 1e-9))
+    T = _frame(x[:3], n)
+    inliers = np.abs(res) <= 3.0 * max(sigma0, 1e-9)
+    fit = TorusFit(T, float(x[5]), float(x[6]), sigma0, inliers, _sagitta(points[inliers], T, float(x[5])))
     return float(sol.cost), fit
+
+
+def _sagitta(points: FloatArray, T_base_bend: FloatArray, c: float) -> float:
+    """c·(1 − cos(Δφ/2)), Δφ the 1st-99th percentile arc of ``points`` about the bend's normal."""
+    if len(points) < 2:
+        return 0.0
+    local = (points - T_base_bend[:3, 3]) @ T_base_bend[:3, :3]
+    phi = np.arctan2(local[:, 1], local[:, 0])
+    mean = np.arctan2(np.sin(phi).mean(), np.cos(phi).mean())
+    lo, hi = np.percentile(np.angle(np.exp(1j * (phi - mean))), [1.0, 99.0])
+    return c * (1.0 - np.cos(0.5 * (hi - lo)))
 
 
 def _starts(points: FloatArray, point: FloatArray, direction: FloatArray, radius: float) -> list[tuple[FloatArray, float]]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import gtsam
 import numpy as np
+import pytest
 from pipeslam.factors.keys import B, Q, X
 
 from pipeslam.estimation.bends import BendTracker
@@ -68,3 +69,29 @@ def test_a_wall_that_is_no_torus_adds_no_factor() -> None:
                         0.0, (np.zeros(3), np.array([1.0, 0.0, 0.0]), _R))
     assert not added
     assert factors.size() == 0 and values.size() == 0 and tracker.n_bends == 0
+
+
+def _gentle_bend_points(rng: np.random.Generator, c: float, r: float, arc_m: float, noise: float,
+                        n: int = 600) -> np.ndarray:
+    """Wall points (n, 3) of a torus (bend radius c, pipe radius r) over ``arc_m`` of its centre
+    circle from the tangent point, in a base frame there (x along the tangent, turning to −y)."""
+    u = rng.uniform(0.0, arc_m / c, n)
+    v = rng.uniform(-np.pi, np.pi, n)
+    rho = c + r * np.cos(v)
+    pts = np.column_stack([rho * np.sin(u), -c + rho * np.cos(u), r * np.sin(v)])
+    return pts + rng.normal(0.0, noise, (n, 3))
+
+
+@pytest.mark.parametrize(("claimed_sigma", "starts"), [(1e-4, False), (2e-5, True)])
+def test_a_bend_starts_only_where_its_keyframe_shows_the_pipe_curving(claimed_sigma, starts) -> None:
+    """A 1 m bend of a 100 mm pipe seen over 30 mm bows its centre circle by 0.11 mm: 1.1 point
+    sigmas at σ = 0.1 mm (no bend: a lone landmark whose curvature no keyframe resolves, as a
+    joint gave on a straight pipe), 5.6 at σ = 20 µm (a bend).  The torus fits either way."""
+    rng = np.random.default_rng(11)
+    pts = _gentle_bend_points(rng, 1.0, 0.1, 0.03, 2e-5)
+    tracker = BendTracker(max_points=200, sigma_scale=1.0, max_misfit=1.5, jitter_m=0.0)
+    factors, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    added = tracker.add(factors, values, {}, gtsam.Values(), 0, np.eye(4), pts,
+                        np.full(len(pts), claimed_sigma), 0.0, (np.zeros(3), np.array([1.0, 0.0, 0.0]), 0.1))
+    assert added is starts
+    assert tracker.n_bends == int(starts) and (factors.size() > 0) is starts

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import gtsam
 import numpy as np
+import pytest
 from pipeslam.factors.keys import R, X
 
+from pipeslam.errors import EstimationError
 from pipeslam.estimation.smoother import BatchSmoother, OnlineSmoother
 
 
@@ -47,3 +49,20 @@ def test_a_radius_that_left_the_window_keeps_its_marginal() -> None:
     # the last pose: a random walk of n-1 steps of σ 1 mm from the prior's 1 mm
     sigma_x = np.sqrt(got_online.covariances[X(n - 1)][3, 3])
     assert abs(sigma_x - 1e-3 * np.sqrt(n)) < 1e-3 * 1e-3 * np.sqrt(n)
+
+
+def test_an_unconstrained_variable_is_one_line_naming_it() -> None:
+    """gtsam's indeterminate-system message runs over a dozen lines; the error is one, with the key."""
+    batch = BatchSmoother(1.0)
+    _chain(batch, 2, 0.1, 1e-3)
+    values, factors = gtsam.Values(), gtsam.NonlinearFactorGraph()
+    values.insert(X(2), gtsam.Pose3())
+    # a prior on its position only: its rotation is left free
+    position_only = gtsam.noiseModel.Diagonal.Precisions(np.r_[np.zeros(3), np.ones(3)])
+    factors.add(gtsam.PriorFactorPose3(X(2), gtsam.Pose3(), position_only))
+    batch.add(factors, values, {X(2): 0.2})
+    with pytest.raises(EstimationError) as err:
+        batch.finish([X(0), X(1), X(2)])
+    message = str(err.value)
+    assert message.startswith("batch optimisation: Indeterminate linear system")
+    assert "\n" not in message and "x2" in message and "Thrown when" not in message

@@ -61,3 +61,13 @@ def test_a_fit_off_the_pipe_radius_is_not_a_bend() -> None:
     axis = (np.zeros(3), np.array([1.0, 0.0, 0.0]))
     assert fit_torus(pts, np.full(600, 5e-5), axis=(*axis, 0.059)) is not None
     assert fit_torus(pts, np.full(600, 5e-5), axis=(*axis, 0.07)) is None
+
+
+def test_the_sagitta_is_how_far_the_centre_circle_bows_over_the_points_arc() -> None:
+    """Points over arc angles 0 … 0.6 rad: the 1st-99th percentile arc is 0.588 rad, so the
+    sagitta is c·(1 − cos 0.294) = 7.6 mm for c = 177 mm; a straight patch's is ~0."""
+    rng = np.random.default_rng(12)
+    pts = _bend_points(rng, 0.177, 0.059, 5e-5, 2000)
+    fit = fit_torus(pts, np.full(len(pts), 5e-5), axis=(np.zeros(3), np.array([1.0, 0.0, 0.0]), 0.06))
+    assert fit is not None
+    assert abs(fit.sagitta_m - 0.177 * (1.0 - np.cos(0.5 * 0.98 * 0.6))) < 2e-4

@@ -140,6 +140,23 @@ def _near_biased_wall(rng: np.random.Generator) -> tuple[np.ndarray, ...]:
     return s, rng.uniform(0.0, 360.0, len(s)), dev, view
 
 
+def _with_near_views(
+    rng: np.random.Generator, wall: tuple[np.ndarray, ...], view_chainages: list[float], s_lo: float
+) -> tuple[np.ndarray, ...]:
+    """``wall`` (s, clock, dev, view) plus 750 points on ``s_lo`` … ``s_lo`` + 1 cm from each
+    of the near poses at ``view_chainages``, 60 % of them 6 mm outward."""
+    s, clock, dev, view = wall
+    near_view = np.repeat(view_chainages, 750)
+    s_near = rng.uniform(s_lo, s_lo + 0.01, len(near_view))
+    dev_near = rng.normal(0.0, 0.001, len(near_view)) - 0.006 * (rng.random(len(near_view)) < 0.6)
+    return (
+        np.concatenate([s, s_near]),
+        np.concatenate([clock, rng.uniform(0.0, 360.0, len(near_view))]),
+        np.concatenate([dev, dev_near]),
+        np.concatenate([view, near_view]),
+    )
+
+
 def test_a_standstill_pile_of_near_views_is_no_joint_a_gap_seen_from_many_is():
     cfg = PipeslamConfig().analysis
     s, clock, dev, view = _near_biased_wall(np.random.default_rng(3))
@@ -183,13 +200,7 @@ def test_an_excess_only_near_grazing_views_show_is_no_joint():
     out from every view, stays."""
     cfg = PipeslamConfig().analysis
     rng = np.random.default_rng(7)
-    s, clock, dev, view = _near_biased_wall(rng)
-    views = np.repeat([3.22, 3.28, 3.34, 3.40], 750)
-    s_near = rng.uniform(3.70, 3.71, len(views))
-    dev_near = rng.normal(0.0, 0.001, len(views)) - 0.006 * (rng.random(len(views)) < 0.6)
-    s, view = np.concatenate([s, s_near]), np.concatenate([view, views])
-    clock = np.concatenate([clock, rng.uniform(0.0, 360.0, len(views))])
-    dev = np.concatenate([dev, dev_near])
+    s, clock, dev, view = _with_near_views(rng, _near_biased_wall(rng), [3.22, 3.28, 3.34, 3.40], 3.70)
     found = detect_joints(s, clock, dev, 0.001, (0.0, 6.0), cfg, view)
     assert len(found) == 1 and found[0].chainage_m == pytest.approx(4.505, abs=0.01)
     assert found[0].details["quiet_excess"] >= 0.1
@@ -205,19 +216,14 @@ def test_far_views_cannot_see_into_a_gap_and_give_no_quiet_excess():
     radius that is a joint, with it only the real gap at 4.50 m is."""
     cfg = PipeslamConfig().analysis
     rng = np.random.default_rng(9)
-    s, clock, dev, view = _near_biased_wall(rng)
-    near_view = np.repeat([1.72, 1.78, 1.84, 1.90], 750)
-    s_near = rng.uniform(2.20, 2.21, len(near_view))
-    dev_near = rng.normal(0.0, 0.001, len(near_view)) - 0.006 * (rng.random(len(near_view)) < 0.6)
+    s, clock, dev, view = _with_near_views(rng, _near_biased_wall(rng), [1.72, 1.78, 1.84, 1.90], 2.20)
     far_view = np.repeat([-0.3, -0.2, -0.1], 20_000)
     s_far = rng.uniform(2.0, 3.0, len(far_view))
     clock_far = rng.uniform(0.0, 360.0, len(far_view))
     dev_far = rng.normal(0.0, 0.001, len(far_view))
     dev_far[(s_far >= 2.20) & (s_far < 2.21) & (clock_far < 90.0)] -= 0.006
-    s = np.concatenate([s, s_near, s_far])
-    view = np.concatenate([view, near_view, far_view])
-    clock = np.concatenate([clock, rng.uniform(0.0, 360.0, len(near_view)), clock_far])
-    dev = np.concatenate([dev, dev_near, dev_far])
+    s, view = np.concatenate([s, s_far]), np.concatenate([view, far_view])
+    clock, dev = np.concatenate([clock, clock_far]), np.concatenate([dev, dev_far])
     unbounded = detect_joints(s, clock, dev, 0.001, (0.0, 6.0), cfg, view)
     assert sorted(round(j.chainage_m, 1) for j in unbounded) == [2.2, 4.5]
     found = detect_joints(s, clock, dev, 0.001, (0.0, 6.0), cfg, view, wall_radius_m=0.15)

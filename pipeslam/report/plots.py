@@ -18,6 +18,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Ellipse
 from matplotlib.projections.polar import PolarAxes
+from matplotlib.ticker import MaxNLocator
 from scipy.spatial import cKDTree
 
 from pipeslam.report.runfiles import RunFiles
@@ -264,6 +265,7 @@ def plot_sections(run: RunFiles) -> str | None:
         ax.set_rlim(max(float(ref.min()) - span, 0.0), float(ref.max()) + span)
         ax.set_title(f"{a['kind']} @ {a['chainage_m']:.2f} m, {a['clock_deg']:.0f}°", fontsize=8)
         ax.tick_params(labelsize=6)
+        ax.yaxis.set_major_locator(MaxNLocator(3))  # radius labels: more crowd the zoomed ring
     fig.subplots_adjust(wspace=0.55, hspace=0.5)  # neighbours' 90° and 270° labels stay apart
     fig.suptitle(
         "Cross-sections at the anomalies (radius in mm, zoomed on the wall; black: clean wall)",

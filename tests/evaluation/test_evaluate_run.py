@@ -13,6 +13,7 @@ from eval_fixtures import make_truth, report_from_truth, subsample, truth_docume
 from pipeslam.cli.app import main
 from pipeslam.errors import InputError
 from pipeslam.evaluation import evaluate_run
+from pipeslam.evaluation.summary import summary_rows
 from pipeslam.types import Trajectory
 
 
@@ -123,3 +124,22 @@ def test_cli_missing_truth_exits_2_with_one_line(
     assert main(["eval", str(run), "--truth", str(missing)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"pipeslam: error: {missing / 'truth.tum'}: file not found"]
+
+
+def test_a_profile_with_sigma_is_scored_and_summarised(folders: tuple[Path, Path]) -> None:
+    """profile.csv's clean slices (on the straight pieces, away from every anomaly) against
+    the truth's 300 mm: 0.05 mm off with σ 0.05 mm is z = 1 everywhere."""
+    run, truth = folders
+    s = np.arange(0.05, 2.0, 0.1)
+    lines = ["chainage_m,diameter_m,diameter_sigma_m,ovality,in_bend"]
+    lines += [f"{x:.2f},{0.30005:.6f},{5e-5:.6f},0.0,{int(1.0 <= x < 1.4)}" for x in s]
+    (run / "profile.csv").write_text("\n".join(lines) + "\n")
+    res = evaluate_run(run, truth)
+    prof = res["profile"]
+    # 20 slices: 4 in the bend; within 15 cm plus half its length of an anomaly (the dent
+    # 0.35-0.65, the joint 0.75-0.95, the bend's 0.85-1.55, the deposit 1.45-1.95, the end): 13
+    assert prof["slices"] == 3
+    assert prof["rms_z"] == pytest.approx(1.0, abs=1e-6) and prof["within_2sigma"] == 1.0
+    assert prof["error_mean_m"] == pytest.approx(5e-5, abs=1e-9)
+    rows = dict(summary_rows(res))
+    assert rows["profile slices within ±2σ"] == "100% of 3 (rms z 1.00)"

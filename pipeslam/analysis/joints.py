@@ -206,7 +206,8 @@ def _view_excess(
     view adding most left out, per mean ring count of the rest; the views seeing it; and
     the excess of the points seen from quiet distances (p(d) ≤ ``_QUIET_RATE``, |d| ≤
     ``max_view_m``) alone, per their mean ring count (NaN where no such point)."""
-    d_bin = np.floor((s - s_view) / _VIEW_BIN_M).astype(np.int64)
+    d = s - s_view
+    d_bin = np.floor(d / _VIEW_BIN_M).astype(np.int64)
     d_bin -= d_bin.min()
     n_d = int(d_bin.max()) + 1
     stretch = np.floor((s - s.min()) / _RATE_STRETCH_M).astype(np.int64)
@@ -219,7 +220,7 @@ def _view_excess(
     rate = np.full(n_d, float(n_out.sum() / count.sum()))  # bins no stretch fills: the mean rate
     rate[seen] = np.nanmedian(share[:, seen], axis=0)
     excess = out - rate[d_bin]
-    quiet = (rate[d_bin] <= _QUIET_RATE) & (np.abs(s - s_view) <= max_view_m)
+    quiet = (rate[d_bin] <= _QUIET_RATE) & (np.abs(d) <= max_view_m)
     q_window = np.concatenate([ring[quiet], ring[quiet] - 1])
     q_keep = (q_window >= 0) & (q_window < n)
     q_sum = np.bincount(q_window[q_keep], weights=np.tile(excess[quiet], 2)[q_keep], minlength=n)

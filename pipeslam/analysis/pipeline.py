@@ -110,6 +110,7 @@ class _Passes:
     mask: NDArray[np.bool_]
     sigma: float
     point_sigma: float
+    radius: float  # the clean wall's median mean radius (m)
 
 
 def _wall_passes(
@@ -148,7 +149,7 @@ def _wall_passes(
         )
         i, j = _cell_of(grid, wc.chainage_m, wc.clock_deg)
         mask = ~flagged[i, j]
-    return _Passes(sections, deviation, grid, wall, flagged, mask, sigma, point_sigma)
+    return _Passes(sections, deviation, grid, wall, flagged, mask, sigma, point_sigma, radius)
 
 
 def analyze(products: RunProducts, config: PipeslamConfig) -> PipeAnalysis:
@@ -200,7 +201,7 @@ def analyze(products: RunProducts, config: PipeslamConfig) -> PipeAnalysis:
         None  # each point's viewing pose, as chainage: a standstill's pile is one view
         if products.point_pose_index is None
         else project_points(cl, positions).chainage_m[products.point_pose_index],
-        float(np.nanmedian(sections.fit.coeffs[:, 0])),  # the wall's mean radius
+        passes.radius,
     )
     openings = [(a.start_m, a.end_m) for a in wall if a.kind == "junction"]
     joints = [

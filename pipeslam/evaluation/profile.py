@@ -70,14 +70,9 @@ def profile_consistency(
     error = d[clean] - truth[clean]
     z = error / sigma[clean]
     if not len(z):
-        return {
-            "slices": 0,
-            "error_mean_m": None,
-            "error_rmse_m": None,
-            "sigma_median_m": None,
-            "rms_z": None,
-            "within_2sigma": None,
-        }
+        return {"slices": 0} | dict.fromkeys(
+            ("error_mean_m", "error_rmse_m", "sigma_median_m", "rms_z", "within_2sigma")
+        )
     return {
         "slices": len(z),
         "error_mean_m": float(error.mean()),

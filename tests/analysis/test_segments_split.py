@@ -27,6 +27,20 @@ def _profile(s: np.ndarray, ovality: np.ndarray, diameter: np.ndarray) -> Profil
     )
 
 
+def _oval_pipe_profile(rng: np.random.Generator, length_m: float, oval_m: tuple[float, float]) -> Profile:
+    """Slices every 0.1 m on 0 … ``length_m`` of a 300 mm pipe (σ 0.1 mm), 6 % oval between
+    ``oval_m`` and 0.1 % elsewhere (σ 0.05 pp)."""
+    s = np.arange(0.05, length_m, 0.1)
+    oval = (s > oval_m[0]) & (s < oval_m[1])
+    ovality = 0.001 + 0.06 * oval + rng.normal(0.0, 0.0005, len(s))
+    return _profile(s, ovality, np.full(len(s), 0.3) + rng.normal(0.0, 1e-4, len(s)))
+
+
+def _joint(chainage_m: float) -> Anomaly:
+    """A 1 cm, 5 mm deep joint gap all round at ``chainage_m``."""
+    return Anomaly("joint_gap", chainage_m, 0.0, -0.005, 0.01, 360.0, chainage_m - 0.005, chainage_m + 0.005)
+
+
 def test_change_points_find_an_oval_pipe_and_nothing_in_noise():
     rng = np.random.default_rng(3)
     s = np.arange(0.05, 10.0, 0.1)
@@ -46,12 +60,8 @@ def _piece(index: int, start: float, end: float, radius: float = 0.15) -> PieceE
 def test_an_oval_pipe_inside_an_estimator_piece_gets_its_own_segment():
     """sewer-72's report said 2.8 % for a 6 % oval pipe: the estimator's piece spanned it
     and round pipe on both sides.  Cut at the steps, the oval part reads 6 %."""
-    rng = np.random.default_rng(4)
-    s = np.arange(0.05, 9.0, 0.1)
-    oval = (s > 3.5) & (s < 6.0)
-    ovality = 0.001 + 0.06 * oval + rng.normal(0.0, 0.0005, len(s))
-    profile = _profile(s, ovality, np.full(len(s), 0.3) + rng.normal(0.0, 1e-4, len(s)))
-    joint = Anomaly("joint_gap", 1.0, 0.0, -0.005, 0.01, 360.0, 0.995, 1.005)
+    profile = _oval_pipe_profile(np.random.default_rng(4), 9.0, (3.5, 6.0))
+    joint = _joint(1.0)
     pieces = [_piece(0, 0.0, 9.0)]
     segs, _, _ = build_segments(
         pieces, [joint], profile, None, np.zeros((0, 3)), np.zeros(0), np.zeros(0, bool), 3.0
@@ -100,12 +110,8 @@ def test_an_oval_pipe_ending_near_a_piece_end_is_cut_where_it_ends():
     """The estimator's piece ends 0.25 m past the joint that ends the oval pipe (sewer-61):
     the joint still cuts, and the step found without it is placed at the joint, not 0.5 m
     before the piece's end where a five-slice minimum would put it."""
-    rng = np.random.default_rng(6)
-    s = np.arange(0.05, 5.0, 0.1)
-    oval = (s > 2.2) & (s < 4.7)
-    ovality = 0.001 + 0.06 * oval + rng.normal(0.0, 0.0005, len(s))
-    profile = _profile(s, ovality, np.full(len(s), 0.3) + rng.normal(0.0, 1e-4, len(s)))
-    joint = Anomaly("joint_gap", 4.7, 0.0, -0.005, 0.01, 360.0, 0.995, 1.005)
+    profile = _oval_pipe_profile(np.random.default_rng(6), 5.0, (2.2, 4.7))
+    joint = _joint(4.7)
     for features in ([joint], []):
         segs, _, _ = build_segments(
             [_piece(0, 0.0, 4.95)], features, profile, None, np.zeros((0, 3)), np.zeros(0), np.zeros(0, bool), 3.0

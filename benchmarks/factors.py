@@ -17,8 +17,10 @@ import numpy as np
 from pipeslam.factors import (
     A,
     AxisFit,
+    G,
     R,
     X,
+    make_accel_gravity_factor,
     make_attitude_factor,
     make_axis_fit_factors,
     make_bend_factor,
@@ -54,6 +56,7 @@ def _cases(
         ("encoder", "custom", make_encoder_factor(X(0), X(1), 0.5, sig3)),
         ("encoder+gyro", "built-in", make_encoder_between_factor(X(0), X(1), 0.5, sig3, dR, 0.01)),
         ("attitude", "built-in", make_attitude_factor(X(0), [0.0, 0.1, 1.0], 0.01)),
+        ("accel gravity", "custom", make_accel_gravity_factor(X(0), G(0), [0.0, 0.1, 1.0], 0.01)),
         ("gyro", "built-in", make_gyro_factor(X(0), X(1), dR, 0.01, v)),
         ("icp", "built-in", make_icp_factor(X(0), X(1), _pose(rng), np.eye(6) * 1e4)),
         *[
@@ -99,6 +102,7 @@ def main() -> None:
         v.insert(X(k), _pose(rng))
         v.insert(A(k), _pose(rng))
         v.insert(R(k), np.array([0.3]))
+    v.insert(G(0), np.array([0.001, -0.002, 0.0]))
     print(f"{'factor':<26}{'kind':<10}{'µs/linearize':>14}")
     for name, kind, factor in _cases(rng, v):
         us = _time_us(partial(factor.linearize, v), args.repeat)

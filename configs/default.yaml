@@ -51,6 +51,10 @@ estimator:
   gyro_sigma_floor_rad: 0.0002
   attitude_sigma_deg: 0.15
   attitude_correlation_m: 0.5
+  attitude_drift_deg_per_min: 0.1
+  accel_gravity: true
+  accel_bias_sigma_m_s2: 0.05
+  accel_sigma_floor_deg: 0.01
   first_pose_sigma_yaw_deg: 0.1
   encoder_kernel: cauchy
   icp_information_scale: 0.5

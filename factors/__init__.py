@@ -10,6 +10,7 @@ frames, ``R(j)`` radii (size-1 vectors); see :mod:`pipeslam.factors.keys`.
 """
 
 from ._common import FREE_SIGMA, Kernel
+from .accel import make_accel_bias_prior, make_accel_gravity_factor
 from .axial import make_axial_shift_factor
 from .continuity import (
     BendGeometry,
@@ -35,7 +36,7 @@ from .imu import (
     up_in_base_from_accel,
     up_in_base_from_orientation,
 )
-from .keys import A, R, X
+from .keys import A, G, R, X
 from .ring import make_ring_factor, ring_point_sigmas
 
 __all__ = [
@@ -43,12 +44,15 @@ __all__ = [
     "A",
     "AxisFit",
     "BendGeometry",
+    "G",
     "Kernel",
     "R",
     "X",
     "axis_measurement",
     "bend_geometry",
     "joint_measurement",
+    "make_accel_bias_prior",
+    "make_accel_gravity_factor",
     "make_attitude_factor",
     "make_axial_shift_factor",
     "make_axis_fit_factors",

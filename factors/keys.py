@@ -8,14 +8,15 @@ radius of piece j in metres as a size-1 vector value (``np.array([r])``);
 ``E(i)`` the axis point at the rim of pipe end i in the map, metres (size-3 vector);
 ``B(j)`` the ``gtsam.Pose3`` ``T_map_bend`` of bend j (origin at its centre of
 curvature, z normal to the bend plane) and ``Q(j)`` its ``[bend radius, pipe radius]``
-in metres (size-2 vector).
+in metres (size-2 vector); ``G(0)`` the accelerometer's bias over standard gravity in the
+base frame (size-3 vector, dimensionless).
 """
 
 from __future__ import annotations
 
 import gtsam
 
-__all__ = ["A", "B", "C", "E", "Q", "R", "X"]
+__all__ = ["A", "B", "C", "E", "G", "Q", "R", "X"]
 
 
 def X(k: int) -> int:
@@ -51,3 +52,8 @@ def B(j: int) -> int:
 def Q(j: int) -> int:
     """Key of bend j's ``[bend radius, pipe radius]``, a size-2 vector in metres (``gtsam.symbol('q', j)``)."""
     return int(gtsam.symbol("q", j))
+
+
+def G(j: int = 0) -> int:
+    """Key of the accelerometer's bias over g in the base frame, a 3-vector (``gtsam.symbol('g', j)``)."""
+    return int(gtsam.symbol("g", j))

@@ -232,6 +232,14 @@ class EstimatorConfig(_Section):
     attitude_correlation_m: float = Field(
         0.5, gt=0.0, description="travel over which the IMU's attitude errors stay correlated (σ inflated to match)"
     )
+    attitude_drift_deg_per_min: float = Field(
+        0.1, ge=0.0, description="drift of the IMU orientation's roll and pitch (an AHRS's), correlated over a minute"
+    )
+    accel_gravity: bool = Field(
+        True, description="each keyframe's mean specific force as a gravity factor with the accelerometer's bias (G(0))"
+    )
+    accel_bias_sigma_m_s2: float = Field(0.05, gt=0.0, description="prior on each axis of the accelerometer's bias")
+    accel_sigma_floor_deg: float = Field(0.01, gt=0.0, description="smallest tilt sigma of one keyframe's accelerometer mean")
     first_pose_sigma_yaw_deg: float = Field(
         0.1, gt=0.0, description="heading of the first keyframe against the map frame (set at the first encoder sample)"
     )

@@ -90,14 +90,26 @@ def add_wheel_inertial(
     return T_init, sig_along
 
 
-def attitude_factor(est: EstimatorConfig, k: int, up_base: NDArray[np.float64], step_m: float) -> gtsam.NonlinearFactor:
+def attitude_factor(
+    est: EstimatorConfig, k: int, up_base: NDArray[np.float64], step_m: float, elapsed_s: float, interval_s: float
+) -> gtsam.NonlinearFactor:
     """The IMU's up direction in the base frame as an attitude factor on X(k).
 
-    The IMU's attitude error is correlated over ``attitude_correlation_m`` of
-    travel: one σ is spread over the keyframes in that stretch
-    (``σ = attitude_sigma · √max(1, n)``, ``n = attitude_correlation_m / step``)
-    instead of averaging them as independent.
+    Two errors, each correlated, so that neither is averaged down as if the
+    keyframes measured it independently:
+
+    * ``attitude_sigma`` over ``attitude_correlation_m`` of travel, spread over
+      the ``n = attitude_correlation_m / step`` keyframes in it (σ·√n);
+    * the orientation filter's drift, ``attitude_drift_deg_per_min`` × the
+      minutes ``elapsed_s`` since the first keyframe, correlated over a
+      minute: spread over the ``60 s / interval_s`` keyframes of one.
+
+    ``σ² = σ_att² max(1, n) + (drift · elapsed)² max(1, 60 / interval_s)``; where
+    the accelerometer's gravity factors (:mod:`pipeslam.factors.accel`) are in
+    the graph they take over the tilt as the drift term grows.
     """
     n_correlated = est.attitude_correlation_m / max(step_m, 0.1 * est.keyframe_distance_m)
-    sigma_up = np.radians(est.attitude_sigma_deg) * np.sqrt(max(1.0, n_correlated))
-    return make_attitude_factor(X(k), up_base, sigma_up)
+    drift_rad = np.radians(est.attitude_drift_deg_per_min) * max(elapsed_s, 0.0) / 60.0
+    n_minute = 60.0 / max(interval_s, 1e-3)
+    variance = np.radians(est.attitude_sigma_deg) ** 2 * max(1.0, n_correlated) + drift_rad**2 * max(1.0, n_minute)
+    return make_attitude_factor(X(k), up_base, float(np.sqrt(variance)))

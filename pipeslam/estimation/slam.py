@@ -9,8 +9,12 @@ the smoother differs, :mod:`pipeslam.estimation.smoother`):
    ``C(0)`` = [scale, travel yaw, travel pitch] (custom factor, robust kernel
    so a slip becomes an outlier; a base mounted askew to the wheels crabs), and
    the IMU's relative rotation (built-in rotation-only between factor);
-3. the IMU's gravity direction: a built-in ``AttitudeFactorPose3`` (2 and 3:
-   :mod:`pipeslam.estimation.odometry_factors`);
+3. the IMU's gravity direction: a built-in ``AttitudeFactorPose3`` from its
+   orientation output, whose σ grows with the filter's drift (2 and 3:
+   :mod:`pipeslam.estimation.odometry_factors`), and the accelerometer's mean
+   specific force over the keyframe, the base's own acceleration removed, with
+   the accelerometer's bias ``G(0)`` (:mod:`pipeslam.estimation.gravity`,
+   :mod:`pipeslam.factors.accel`), which does not drift;
 4. LiDAR only: the front end's registration of the keyframe against its
    local map, as a ``BetweenFactorPose3`` with the registration's
    information, checked against the encoder along the axis and, where the
@@ -60,6 +64,7 @@ from pipeslam.estimation.axis_factors import AxisFactors
 from pipeslam.estimation.axis_window import straight_window
 from pipeslam.estimation.bends import BendTracker
 from pipeslam.estimation.deadreckoning import DeadReckoning
+from pipeslam.estimation.gravity import STANDARD_GRAVITY_M_S2, AccelGravity
 from pipeslam.estimation.keyframe_store import Keyframe, place_map, weak_information
 from pipeslam.estimation.lidar_icp import IcpCheck
 from pipeslam.estimation.odometry_factors import (
@@ -71,7 +76,8 @@ from pipeslam.estimation.pipe_end import RimMeasurement
 from pipeslam.estimation.pipe_end_landmarks import PipeEnds
 from pipeslam.estimation.ring_keyframes import build_ring_keyframe, start_fit
 from pipeslam.estimation.smoother import make_smoother
-from pipeslam.factors.keys import C, R, X
+from pipeslam.factors.accel import make_accel_bias_prior, make_accel_gravity_factor
+from pipeslam.factors.keys import C, G, R, X
 from pipeslam.frontend.axial_profile import AxialProfile
 from pipeslam.frontend.icp_information import Registration
 from pipeslam.frontend.lidar_preprocess import voxel_downsample
@@ -124,6 +130,12 @@ class PipeSlam:
         est = config.estimator
         self._est = est
         self._dr = DeadReckoning(config.imu.extrinsic.T_base_sensor)
+        self._gravity = (
+            AccelGravity(config.imu.extrinsic.T_base_sensor, sigma_floor=np.radians(est.accel_sigma_floor_deg))
+            if est.accel_gravity
+            else None
+        )
+        self._has_accel_bias = False  # G(0) is in the graph once the first gravity measurement came
         self._smoother = make_smoother(mode, est.online_lag_m)
         self._keyframes: list[Keyframe] = []
         self._pending: deque[LidarScan | RingFrame] = deque()
@@ -160,6 +172,8 @@ class PipeSlam:
         n_before = len(self._updates)
         if isinstance(record, ImuSample):
             self._dr.add_imu(record)
+            if self._gravity is not None:
+                self._gravity.add(record)
         elif isinstance(record, EncoderSample):
             self._dr.add_encoder(record)
         elif isinstance(record, LidarScan | RingFrame):
@@ -270,7 +284,10 @@ class PipeSlam:
                 T_init = self._add_icp(factors, k, registration, T_rel, T_init, sig_along, current)
         up = self._dr.up_in_base(t_ns)
         if up is not None:
-            factors.add(attitude_factor(est, k, up, step))
+            elapsed = (t_ns - self._keyframes[0].t_ns) * 1e-9 if k else 0.0
+            interval = (t_ns - self._keyframes[-1].t_ns) * 1e-9 if k else 1.0
+            factors.add(attitude_factor(est, k, up, step, elapsed, interval))
+        self._add_gravity(factors, values, stamps, k, t_ns, distance)
         values.insert(X(k), gtsam.Pose3(T_init))
         if self._axial is not None:
             for link in self._axial.links(k, axial, distance, T_init, current):
@@ -298,6 +315,20 @@ class PipeSlam:
         if self._work_start is not None:
             self._update_seconds.append(time.perf_counter() - self._work_start)
             self._work_start = None
+
+    def _add_gravity(self, factors, values, stamps, k: int, t_ns: int, distance: float) -> None:
+        """The accelerometer's gravity factor on X(k) and the bias G(0) (its prior with the first one)."""
+        if self._gravity is None:
+            return
+        measured = self._gravity.measure(t_ns, self._dr.poses_at)
+        if measured is not None:
+            if not self._has_accel_bias:
+                values.insert(G(0), np.zeros(3))
+                factors.add(make_accel_bias_prior(G(0), self._est.accel_bias_sigma_m_s2 / STANDARD_GRAVITY_M_S2))
+                self._has_accel_bias = True
+            factors.add(make_accel_gravity_factor(X(k), G(0), measured.specific_force_over_g, measured.sigma))
+        if self._has_accel_bias:
+            stamps[G(0)] = distance  # the bias lives as long as the mission
 
     def _add_icp(self, factors, k, registration: Registration, T_rel, T_init, sig_along, current):
         """The front end's registration as an ICP factor on X(k-1), X(k); returns the pose to start from.

@@ -65,6 +65,7 @@ class _LineFit:
     radius_m: float
     sigma_radius_m: float
     direction_map: NDArray[np.float64]
+    direction_dr: NDArray[np.float64]
     sigma_direction_rad: float
     distance_m: float
 
@@ -110,6 +111,7 @@ class AxisFactors:
         current: gtsam.Values,
         k: int,
         T_init: NDArray[np.float64],
+        R_dr_base: NDArray[np.float64],
         points: NDArray[np.float64],
         sigma: NDArray[np.float64],
         distance: float,
@@ -118,7 +120,9 @@ class AxisFactors:
     ) -> None:
         """Fit the keyframe's wall ``points`` (base frame) and add its factors on X(k), A(j), R(j).
 
-        ``T_init`` is X(k)'s starting pose ``T_map_base``; ``current`` the
+        ``T_init`` is X(k)'s starting pose ``T_map_base``; ``R_dr_base`` its
+        orientation from the dead reckoning alone (where a piece's turn is
+        judged, :mod:`pipeslam.estimation.pieces`); ``current`` the
         smoother's running estimate; new variables go into ``values`` and
         their travel distance into ``stamps``.
         """
@@ -156,15 +160,16 @@ class AxisFactors:
             fit = refit_radius_per_frame(fit, points, sigma, point_frame, self._ring_axis_base)
         sig_r = radius_measurement_sigma(fit, points, (cfg or est_cfg).keyframe_distance_m,
                                          est_cfg.radius_sigma_scale, est_cfg.radius_sigma_correlated_m)
-        line = _LineFit(k, d_base, fit.point, basis, cov, fit.radius_m, sig_r, T_init[:3, :3] @ d_base, sig_dir, distance)
+        line = _LineFit(k, d_base, fit.point, basis, cov, fit.radius_m, sig_r, T_init[:3, :3] @ d_base,
+                        R_dr_base @ d_base, sig_dir, distance)
         cand, self._candidate = self._candidate, None
-        if self.pieces.continues(line.direction_map, sig_dir, distance):
-            piece = self.pieces.extend(distance, k)
+        if self.pieces.continues(line.direction_map, line.direction_dr, sig_dir, distance):
+            piece = self.pieces.extend(distance, k, line.direction_dr)
         elif cand is not None and cand.keyframe == k - 1 and self.pieces.accepts(
             cand.direction_map / np.linalg.norm(cand.direction_map), line.direction_map, sig_dir
         ):  # two consecutive fits agree: a new piece starts at the first of them
             piece = self._start_piece(factors, values, current, cand, T_init)
-            self.pieces.extend(distance, k)
+            self.pieces.extend(distance, k, line.direction_dr)
             self._add_line(factors, piece.index, cand)
         else:  # a first fit in a new direction waits for the next one to confirm it
             self._candidate = line
@@ -187,7 +192,7 @@ class AxisFactors:
 
     def _start_piece(self, factors, values, current, cand: _LineFit, T_init) -> Piece:
         """A new piece from a confirmed fit: its axis frame, radius, gauge and continuity factors."""
-        piece = self.pieces.start(cand.direction_map, cand.radius_m, cand.distance_m, cand.keyframe)
+        piece = self.pieces.start(cand.direction_map, cand.direction_dr, cand.radius_m, cand.distance_m, cand.keyframe)
         T_cand = current.atPose3(X(cand.keyframe)).matrix() if current.exists(X(cand.keyframe)) else T_init
         T_map_axis = self.pieces.initial_axis_frame(T_cand, cand.point_base, cand.direction_base)
         values.insert(A(piece.index), gtsam.Pose3(T_map_axis))

@@ -3,10 +3,21 @@
 A piece is one straight stretch of pipe with its own axis frame ``A(j)``
 (``T_map_axis``: x along the axis in the direction of travel) and radius
 ``R(j)``.  A keyframe's local fit joins the current piece unless its axis
-direction in the map frame has turned by more than ``max_angle_rad`` from the
-piece's, or the piece is already longer than ``max_length_m`` (a long piece
-would hide a slow curve); then a new piece starts.  A turn within three
-sigmas of the fit's direction is noise, not a turn.  The estimator starts a
+direction has turned by more than ``max_angle_rad`` from the piece's, or the
+piece is already longer than ``max_length_m`` (a long piece would hide a slow
+curve); then a new piece starts.  A turn within three sigmas of the fit's
+direction is noise, not a turn.
+
+The turn is measured twice, and either one starts a piece: in the map frame
+of the graph's current estimate, and in the dead reckoning's frame (the fit's
+base direction rotated by the IMU's orientation alone, against the mean of the
+piece's first :data:`REFERENCE_FITS` fits there).  The second is what sees a
+small joint deflection: the robot turns with the pipe, the gyro sees it, but
+the graph, holding the fits to the piece's one axis, turns its estimate of the
+robot back within a few keyframes, so in the map frame the fits stop turning
+(sewer-92's 0.43° joint at 17.2 m: 0.03° in the map frame a metre on, 0.55° in
+the dead reckoning's).  Over one piece (at most ``max_length_m``) the dead
+reckoning's own drift stays well below ``max_angle_rad``.  The estimator starts a
 piece only when two consecutive fits agree on its direction, so one stray
 fit inside a bend does not become a piece.
 """
@@ -24,7 +35,9 @@ from pipeslam.factors.continuity import bend_geometry
 from pipeslam.factors.keys import A, R
 from pipeslam.products import PieceEstimate
 
-__all__ = ["Piece", "PieceTracker"]
+__all__ = ["REFERENCE_FITS", "Piece", "PieceTracker"]
+
+REFERENCE_FITS = 5  # a piece's direction in the dead reckoning's frame: the mean of its first fits'
 
 
 @dataclass(slots=True)
@@ -36,8 +49,22 @@ class Piece:
     radius_m: float
     last_keyframe: int = -1
     n_fits: int = 1
+    direction_dr_sum: NDArray[np.float64] | None = None  # sum of the first fits' unit directions, dead reckoning frame
+    n_dr: int = 0
     T_map_axis: NDArray[np.float64] | None = None
     radius_sigma_m: float = float("nan")
+
+
+def _add_reference(piece: Piece, direction_dr: NDArray[np.float64]) -> None:
+    """Count one of the piece's first :data:`REFERENCE_FITS` fits into its dead-reckoning direction."""
+    if piece.n_dr >= REFERENCE_FITS:
+        return
+    d = direction_dr / np.linalg.norm(direction_dr)
+    if piece.direction_dr_sum is None:
+        piece.direction_dr_sum = d.copy()
+    else:
+        piece.direction_dr_sum = piece.direction_dr_sum + (d if d @ piece.direction_dr_sum >= 0 else -d)
+    piece.n_dr += 1
 
 
 class PieceTracker:
@@ -66,25 +93,45 @@ class PieceTracker:
         angle = np.arccos(np.clip(abs(float(d @ reference_map)), -1.0, 1.0))
         return bool(angle <= max(self.max_angle_rad, self.n_sigma * sigma_direction_rad))
 
-    def continues(self, direction_map: NDArray[np.float64], sigma_direction_rad: float, distance_m: float) -> bool:
-        """Whether the fit belongs to the current piece (same direction, piece not too long)."""
+    def continues(
+        self,
+        direction_map: NDArray[np.float64],
+        direction_dr: NDArray[np.float64],
+        sigma_direction_rad: float,
+        distance_m: float,
+    ) -> bool:
+        """Whether the fit belongs to the current piece (same direction in both frames, piece not too long)."""
         piece = self.current
         if piece is None or distance_m - piece.start_distance_m > self.max_length_m:
             return False
-        return self.accepts(piece.direction_map, direction_map, sigma_direction_rad)
+        if not self.accepts(piece.direction_map, direction_map, sigma_direction_rad):
+            return False
+        if piece.direction_dr_sum is None:
+            return True
+        reference = piece.direction_dr_sum / np.linalg.norm(piece.direction_dr_sum)
+        return self.accepts(reference, direction_dr, sigma_direction_rad)
 
-    def extend(self, distance_m: float, keyframe: int) -> Piece:
-        """Add one more fit (keyframe) to the current piece."""
+    def extend(self, distance_m: float, keyframe: int, direction_dr: NDArray[np.float64]) -> Piece:
+        """Add one more fit (keyframe) to the current piece, with its direction in the dead reckoning's frame."""
         piece = self.pieces[-1]
         piece.end_distance_m = distance_m
         piece.last_keyframe = keyframe
         piece.n_fits += 1
+        _add_reference(piece, direction_dr)
         return piece
 
-    def start(self, direction_map: NDArray[np.float64], radius_m: float, distance_m: float, keyframe: int) -> Piece:
+    def start(
+        self,
+        direction_map: NDArray[np.float64],
+        direction_dr: NDArray[np.float64],
+        radius_m: float,
+        distance_m: float,
+        keyframe: int,
+    ) -> Piece:
         """A new piece whose first fit is at ``keyframe``."""
         d = direction_map / np.linalg.norm(direction_map)
         new = Piece(len(self.pieces), d, distance_m, distance_m, radius_m, keyframe)
+        _add_reference(new, direction_dr)
         self.pieces.append(new)
         return new
 

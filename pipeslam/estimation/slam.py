@@ -28,7 +28,8 @@ the smoother differs, :mod:`pipeslam.estimation.smoother`):
    keyframe's frame misregistration)
    and a prior on its radius ``R(j)``; a new piece starts when two consecutive
    fits turn by more than ``estimator.piece_max_angle_deg`` and three of their
-   direction sigmas, or the piece grows longer than
+   direction sigmas (in the graph's map frame or the dead reckoning's,
+   :mod:`pipeslam.estimation.pieces`), or the piece grows longer than
    ``estimator.piece_max_length_m``; consecutive pieces are joined by a joint
    factor (origin on the previous axis, small deflection) or, across a bend,
    by a coplanarity factor;
@@ -296,8 +297,8 @@ class PipeSlam:
         stamps[C(0)] = distance  # the wheel calibration lives as long as the mission
         fit_points = wall_base if fit_window is None else wall_base[fit_window]
         fit_sigma = wall_sigma if fit_window is None else wall_sigma[fit_window]
-        self._axis.add(factors, values, stamps, current, k, T_init, fit_points, fit_sigma, distance, n_frames,
-                       point_frame)
+        self._axis.add(factors, values, stamps, current, k, T_init, T_pred[:3, :3], fit_points, fit_sigma, distance,
+                       n_frames, point_frame)
         if rim is not None:
             self._ends.add(factors, values, stamps, current, k, T_init, rim, distance)
         self._smoother.add(factors, values, stamps)

@@ -102,6 +102,7 @@ estimator:
   axial_min_overlap_m: 0.3
   axial_max_links: 3
   axial_kernel_width: 3.0
+  slip_hypotheses: true
 analysis: {profile_step_m: 0.1, station_step_m: 0.05, centerline_slice_m: null, centerline_smooth_slices: 5,
   centerline_iterations: 4, wall_harmonics: 2, min_points_per_slice: 30, grid_step_m: 0.02,
   grid_clock_deg: 5.0, reference_iterations: 2, reference_slices: 7, detect_depth_m: 0.003,

@@ -330,6 +330,10 @@ class EstimatorConfig(_Section):
     axial_min_overlap_m: float = Field(0.3, gt=0.0, description="wall both signatures judged, along the axis")
     axial_max_links: int = Field(3, ge=1, description="links per keyframe, spread over the matched baselines")
     axial_kernel_width: float = Field(3.0, gt=0.0, description="Cauchy width of a link, sigmas")
+    slip_hypotheses: bool = Field(
+        True, description="batch: re-solve with the poses after a group of agreeing outlier links moved back "
+        "(a wheel slip the solve kept) and keep the lower robust cost"
+    )
 
 
 class AnalysisConfig(_Section):

@@ -46,6 +46,7 @@ from numpy.typing import NDArray
 
 from pipeslam.config import EstimatorConfig
 from pipeslam.errors import ConfigError, InputError
+from pipeslam.estimation.slip_hypotheses import AxialLinkRecord
 from pipeslam.factors.axial import make_axial_shift_factor
 from pipeslam.factors.keys import X
 from pipeslam.frontend.axial_profile import AxialProfile, axial_profile
@@ -165,6 +166,7 @@ class AxialLinker:
         self._kernel_width = kernel_width
         self._recent: deque[_Entry] = deque()
         self.matched: list[tuple[int, int, AxialShift]] = []  # (j, k, shift) of every link made
+        self.records: list[AxialLinkRecord] = []  # every link's factor, for the batch slip test
 
     def links(
         self,
@@ -210,12 +212,12 @@ class AxialLinker:
             _, j, shift = found[i]
             self.matched.append((j, k, shift))
             d_j = next(e.profile.direction_base for e in self._recent if e.keyframe == j)
-            factors.append(
-                make_axial_shift_factor(
-                    X(j), X(k), d_j, shift.shift_m, inflation * shift.sigma_m, kernel="cauchy",
-                    kernel_width=self._kernel_width,
-                )
+            sigma = inflation * shift.sigma_m
+            factor = make_axial_shift_factor(
+                X(j), X(k), d_j, shift.shift_m, sigma, kernel="cauchy", kernel_width=self._kernel_width
             )
+            factors.append(factor)
+            self.records.append(AxialLinkRecord(j, k, factor, sigma, np.asarray(d_j, dtype=float)))
         return factors
 
 

@@ -52,6 +52,7 @@ import logging
 import time
 from collections import deque
 from dataclasses import dataclass, field
+from functools import partial
 
 import gtsam
 import numpy as np
@@ -76,6 +77,7 @@ from pipeslam.estimation.odometry_factors import (
 from pipeslam.estimation.pipe_end import RimMeasurement
 from pipeslam.estimation.pipe_end_landmarks import PipeEnds
 from pipeslam.estimation.ring_keyframes import build_ring_keyframe, start_fit
+from pipeslam.estimation.slip_hypotheses import labelled_slip_starts
 from pipeslam.estimation.smoother import make_smoother
 from pipeslam.factors.accel import make_accel_bias_prior, make_accel_gravity_factor
 from pipeslam.factors.keys import C, G, R, X
@@ -363,7 +365,10 @@ class PipeSlam:
             raise EstimationError("no keyframe could be made: the mission has no usable sensor data")
         keys = [X(kf.index) for kf in self._keyframes]
         piece_keys = [R(p.index) for p in self._axis.pieces.pieces]
-        result = self._smoother.finish(keys, piece_keys)
+        alternatives = None
+        if self.mode == "batch" and self._axial is not None and self._est.slip_hypotheses:
+            alternatives = partial(labelled_slip_starts, links=self._axial.records, n_keyframes=len(self._keyframes))
+        result = self._smoother.finish(keys, piece_keys, alternatives)
         T = np.stack([result.poses[key] for key in keys])
         cov = np.stack([result.covariances[key] for key in keys])
         t = np.array([kf.t_ns for kf in self._keyframes], dtype=np.int64)
@@ -383,4 +388,5 @@ class PipeSlam:
             point_sigma_m=point_sigma, point_pose_index=pose_index, pieces=pieces,
             weak_information=weak_information(self._keyframes),
             keyframe_update_s=np.asarray(self._update_seconds),
+            notes=list(result.accepted),
         )

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import gtsam
 import numpy as np
@@ -41,6 +41,8 @@ __all__ = ["BatchSmoother", "OnlineSmoother", "SmootherResult", "gauss_newton", 
 
 log = logging.getLogger(__name__)
 
+_MAX_ALTERNATIVE_ROUNDS = 3  # batch: rounds of alternative starts (one wheel slip undone per round)
+
 
 @dataclass(slots=True)
 class SmootherResult:
@@ -49,6 +51,7 @@ class SmootherResult:
     poses: dict[int, NDArray[np.float64]]  # key -> T_map_base (4, 4)
     covariances: dict[int, NDArray[np.float64]]  # key -> tangent covariance
     values: gtsam.Values
+    accepted: list[str] = field(default_factory=list)  # batch: the alternative starts kept
 
 
 def _isam2_params(relinearize_skip: int) -> gtsam.ISAM2Params:
@@ -166,7 +169,13 @@ class OnlineSmoother:
     def current(self) -> gtsam.Values:
         return self._estimate
 
-    def finish(self, pose_keys: list[int], extra_keys: Iterable[int] = ()) -> SmootherResult:
+    def finish(
+        self,
+        pose_keys: list[int],
+        extra_keys: Iterable[int] = (),
+        alternatives: Callable[[gtsam.Values], Iterable[tuple[str, gtsam.Values]]] | None = None,
+    ) -> SmootherResult:
+        """The poses as they left the window; ``alternatives`` is ignored (what left cannot be re-solved)."""
         self._finalise(lambda s: True)
         for key in extra_keys:
             if key not in self._final_cov and self._estimate.exists(key):
@@ -198,10 +207,36 @@ class BatchSmoother:
     def current(self) -> gtsam.Values:
         return self._running.current()
 
-    def finish(self, pose_keys: list[int], extra_keys: Iterable[int] = ()) -> SmootherResult:
+    def finish(
+        self,
+        pose_keys: list[int],
+        extra_keys: Iterable[int] = (),
+        alternatives: Callable[[gtsam.Values], Iterable[tuple[str, gtsam.Values]]] | None = None,
+    ) -> SmootherResult:
+        """Gauss–Newton on the whole graph, then from each of ``alternatives(solution)``'s starts.
+
+        ``alternatives`` (e.g. :func:`pipeslam.estimation.slip_hypotheses.slip_starts`)
+        gives labelled starts in other basins of the robust cost; the solution of
+        lowest total cost is kept, and asked for alternatives again (at most
+        :data:`_MAX_ALTERNATIVE_ROUNDS` times). The labels of the starts kept are in
+        :attr:`SmootherResult.accepted`.
+        """
         values = gtsam.Values(self._running.history)
+        accepted: list[str] = []
         try:
             values = gauss_newton(self._graph, values)
+            for _ in range(_MAX_ALTERNATIVE_ROUNDS if alternatives is not None else 0):
+                best, best_error, label = values, self._graph.error(values), None
+                for name, start in alternatives(values):
+                    trial = gauss_newton(self._graph, start)
+                    trial_error = self._graph.error(trial)
+                    if trial_error < best_error:
+                        best, best_error, label = trial, trial_error, name
+                if label is None:
+                    break
+                log.info("batch: %s", label)
+                values = best
+                accepted.append(label)
             marginals = gtsam.Marginals(self._graph, values)
             covariances = {
                 k: np.asarray(marginals.marginalCovariance(k)) for k in [*pose_keys, *extra_keys] if values.exists(k)
@@ -209,7 +244,7 @@ class BatchSmoother:
         except RuntimeError as err:
             raise _wrap(err, "batch optimisation") from err
         poses = {k: values.atPose3(k).matrix() for k in pose_keys}
-        return SmootherResult(poses=poses, covariances=covariances, values=values)
+        return SmootherResult(poses=poses, covariances=covariances, values=values, accepted=accepted)
 
 
 def make_smoother(mode: str, lag_m: float) -> BatchSmoother | OnlineSmoother:

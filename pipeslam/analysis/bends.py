@@ -31,7 +31,7 @@ from pipeslam.analysis.anomalies import Anomaly
 from pipeslam.analysis.centerline import Centerline
 from pipeslam.config import AnalysisConfig
 
-__all__ = ["curvature", "detect_bends"]
+__all__ = ["bends_within_pipe", "curvature", "detect_bends"]
 
 
 def _tangent_at(cl: Centerline, s: np.ndarray) -> np.ndarray:
@@ -131,3 +131,16 @@ def detect_bends(cl: Centerline, cfg: AnalysisConfig) -> list[Anomaly]:
             )
         )
     return bends
+
+
+def bends_within_pipe(bends: list[Anomaly], ends_m: list[float]) -> list[Anomaly]:
+    """The bends whose middle is not beyond the farthest pipe end in ``ends_m`` (chainages, m).
+
+    Past the end there is no pipe to turn: a curvature traced there is the
+    wall behind an open end, or the edge of the view (the 450 mm sewer
+    variant reported a 24° "bend" 7 cm past its end).
+    """
+    if not ends_m:
+        return bends
+    last = max(ends_m)
+    return [b for b in bends if b.chainage_m <= last]

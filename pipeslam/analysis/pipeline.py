@@ -37,7 +37,7 @@ from pipeslam.analysis.anomalies import (
     survey_span,
     within_bend,
 )
-from pipeslam.analysis.bends import detect_bends
+from pipeslam.analysis.bends import bends_within_pipe, detect_bends
 from pipeslam.analysis.centerline import (
     Centerline,
     WallCoordinates,
@@ -220,6 +220,7 @@ def analyze(products: RunProducts, config: PipeslamConfig) -> PipeAnalysis:
         s_pose = project_points(cl, products.trajectory.positions).chainage_m
         end = open_end(grid, wc.chainage_m, products.point_pose_index, s_pose, cfg.end_min_travel_m)
         wall += [end] if end is not None else []
+    bends = bends_within_pipe(bends, [a.chainage_m for a in wall if a.kind == "end"])
     profile = compute_profile(sections, grid, flagged, bends)
     anomalies = sorted(wall + bends, key=lambda a: a.chainage_m)
     segments, rmse, segment_notes = build_segments(

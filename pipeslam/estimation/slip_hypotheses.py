@@ -55,7 +55,7 @@ class AxialLinkRecord:
 
     j: int
     k: int
-    factor: gtsam.NonlinearFactor
+    factor: gtsam.CustomFactor
     sigma_m: float
     direction_base: NDArray[np.float64]
 

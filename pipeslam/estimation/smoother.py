@@ -43,6 +43,9 @@ log = logging.getLogger(__name__)
 
 _MAX_ALTERNATIVE_ROUNDS = 3  # batch: rounds of alternative starts (one wheel slip undone per round)
 
+Alternatives = Callable[[gtsam.Values], Iterable[tuple[str, gtsam.Values]]]
+"""Labelled starts in other basins of the robust cost, given the solution (batch ``finish``)."""
+
 
 @dataclass(slots=True)
 class SmootherResult:
@@ -173,7 +176,7 @@ class OnlineSmoother:
         self,
         pose_keys: list[int],
         extra_keys: Iterable[int] = (),
-        alternatives: Callable[[gtsam.Values], Iterable[tuple[str, gtsam.Values]]] | None = None,
+        alternatives: Alternatives | None = None,
     ) -> SmootherResult:
         """The poses as they left the window; ``alternatives`` is ignored (what left cannot be re-solved)."""
         self._finalise(lambda s: True)
@@ -211,7 +214,7 @@ class BatchSmoother:
         self,
         pose_keys: list[int],
         extra_keys: Iterable[int] = (),
-        alternatives: Callable[[gtsam.Values], Iterable[tuple[str, gtsam.Values]]] | None = None,
+        alternatives: Alternatives | None = None,
     ) -> SmootherResult:
         """Gauss–Newton on the whole graph, then from each of ``alternatives(solution)``'s starts.
 
@@ -225,18 +228,8 @@ class BatchSmoother:
         accepted: list[str] = []
         try:
             values = gauss_newton(self._graph, values)
-            for _ in range(_MAX_ALTERNATIVE_ROUNDS if alternatives is not None else 0):
-                best, best_error, label = values, self._graph.error(values), None
-                for name, start in alternatives(values):
-                    trial = gauss_newton(self._graph, start)
-                    trial_error = self._graph.error(trial)
-                    if trial_error < best_error:
-                        best, best_error, label = trial, trial_error, name
-                if label is None:
-                    break
-                log.info("batch: %s", label)
-                values = best
-                accepted.append(label)
+            if alternatives is not None:
+                values, accepted = self._lowest_cost(values, alternatives)
             marginals = gtsam.Marginals(self._graph, values)
             covariances = {
                 k: np.asarray(marginals.marginalCovariance(k)) for k in [*pose_keys, *extra_keys] if values.exists(k)
@@ -245,6 +238,23 @@ class BatchSmoother:
             raise _wrap(err, "batch optimisation") from err
         poses = {k: values.atPose3(k).matrix() for k in pose_keys}
         return SmootherResult(poses=poses, covariances=covariances, values=values, accepted=accepted)
+
+    def _lowest_cost(self, values: gtsam.Values, alternatives: Alternatives) -> tuple[gtsam.Values, list[str]]:
+        """The solution of lowest total robust cost over ``values`` and the solves from its alternatives, repeated."""
+        accepted: list[str] = []
+        for _ in range(_MAX_ALTERNATIVE_ROUNDS):
+            best, best_error, label = values, self._graph.error(values), None
+            for name, start in alternatives(values):
+                trial = gauss_newton(self._graph, start)
+                trial_error = self._graph.error(trial)
+                if trial_error < best_error:
+                    best, best_error, label = trial, trial_error, name
+            if label is None:
+                break
+            log.info("batch: %s", label)
+            values = best
+            accepted.append(label)
+        return values, accepted
 
 
 def make_smoother(mode: str, lag_m: float) -> BatchSmoother | OnlineSmoother:

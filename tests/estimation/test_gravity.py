@@ -51,7 +51,7 @@ def _turn_trajectory(speed: float, radius: float):
 
 def _feed(gravity, t_s, f_imu):
     for t, f in zip(t_s, f_imu, strict=True):
-        gravity.add(ImuSample(int(round(t * 1e9)), None, np.zeros(3), f))
+        gravity.add(ImuSample(round(t * 1e9), None, np.zeros(3), f))
 
 
 def test_a_speeding_up_pitched_robot_reads_its_tilt_and_bias() -> None:
@@ -61,7 +61,7 @@ def test_a_speeding_up_pitched_robot_reads_its_tilt_and_bias() -> None:
     poses_at, R, accel_map = _ramp_trajectory(np.radians(2.0), 0.3)
     bias_imu = np.array([0.03, -0.02, 0.01])
     t = np.arange(1.0, 3.0, 1.0 / RATE_HZ)
-    f_base = (R.T @ (accel_map + [0.0, 0.0, G]))[None, :].repeat(len(t), 0)
+    f_base = (R.T @ (accel_map + np.array([0.0, 0.0, G])))[None, :].repeat(len(t), 0)
     _feed(gravity := AccelGravity(T_base_imu), t, f_base @ R_base_imu + bias_imu)  # rows R_imu_base f
     gravity.measure(int(2.0e9), poses_at)
     m = gravity.measure(int(2.5e9), poses_at)
@@ -76,7 +76,7 @@ def test_a_turn_has_its_centripetal_acceleration_taken_out() -> None:
     poses_at, accel_map = _turn_trajectory(speed=0.3, radius=0.5)  # 0.18 m/s², 1.05° of tilt if left in
     t = np.arange(0.0, 1.6, 1.0 / RATE_HZ)
     R = poses_at((t * 1e9).astype(np.int64))[:, :3, :3]
-    f_base = np.einsum("nji,nj->ni", R, accel_map(t) + [0.0, 0.0, G])
+    f_base = np.einsum("nji,nj->ni", R, accel_map(t) + np.array([0.0, 0.0, G]))
     _feed(gravity := AccelGravity(np.eye(4)), t, f_base)
     gravity.measure(int(1.0e9), poses_at)
     m = gravity.measure(int(1.5e9), poses_at)
@@ -86,7 +86,7 @@ def test_a_turn_has_its_centripetal_acceleration_taken_out() -> None:
 
 
 def test_sigma_matches_the_spread_over_noise_draws() -> None:
-    poses_at, R, accel_map = _ramp_trajectory(0.0, 0.0)
+    poses_at, _, _ = _ramp_trajectory(0.0, 0.0)
     t = np.arange(0.0, 1.0, 1.0 / RATE_HZ)
     means, sigmas = [], []
     for seed in range(200):

@@ -6,7 +6,10 @@ import gtsam
 import numpy as np
 from pipeslam.factors.axial import make_axial_shift_factor
 from pipeslam.factors.keys import C, X
-from pipeslam.factors.wheel_calibration import make_calibrated_encoder_factor, make_calibration_prior
+from pipeslam.factors.wheel_calibration import (
+    make_calibrated_encoder_factor,
+    make_calibration_prior,
+)
 
 from pipeslam.estimation.slip_hypotheses import AxialLinkRecord, labelled_slip_starts, slip_starts
 from pipeslam.estimation.smoother import gauss_newton

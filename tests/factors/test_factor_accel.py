@@ -33,7 +33,6 @@ def test_zero_where_the_specific_force_is_up_plus_the_bias() -> None:
 
 def test_a_tilt_shows_as_its_angle() -> None:
     """Pitching the pose by a small θ moves Rᵀẑ by θ across: error ≈ θ/σ whitened."""
-    T = gtsam.Pose3()
     m = np.array([0.0, 0.0, 1.0])
     f = make_accel_gravity_factor(X(2), G(0), m, 1e-3)
     theta = 2e-3

@@ -388,5 +388,14 @@ class PipeSlam:
             point_sigma_m=point_sigma, point_pose_index=pose_index, pieces=pieces,
             weak_information=weak_information(self._keyframes),
             keyframe_update_s=np.asarray(self._update_seconds),
-            notes=list(result.accepted),
+            notes=[*result.accepted, *self._gravity_notes()],
         )
+
+    def _gravity_notes(self) -> list[str]:
+        """What the user should know about the accelerometer's gravity factors."""
+        if self._gravity is None or not self._gravity.rejected:
+            return []
+        return [
+            f"{self._gravity.rejected} keyframes' mean accelerometer reading was not within 20 % of 1 g "
+            "(linear_acceleration not in m/s²?); their tilt comes from the IMU orientation alone"
+        ]

@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from pipeslam.estimation.slam import PipeSlam
+from pipeslam.io.mission import open_mission
 from pipeslam.io.tum import read_tum
 from pipeslam.pipeline import estimate, resolve_config
 from pipeslam.sim import load_scenario, write_simulation
+from pipeslam.types import ImuSample, Role
 
 
 @pytest.fixture(scope="module")
@@ -43,3 +47,19 @@ def test_accelerometer_removes_the_orientation_drift(drifting_ahrs: Path) -> Non
     assert without[last].mean() > 0.5 * tilt_drift  # the orientation output alone follows its drift
     assert with_accel[last].mean() < 0.3 * tilt_drift
     assert with_accel[last].mean() < 0.4  # degrees: the accelerometer's noise and bias, not the drift
+
+
+def test_an_accelerometer_logged_in_g_is_dropped_and_said(ring_straight: Path) -> None:
+    """linear_acceleration in g instead of m/s²: no gravity factor from it, and a note that says why."""
+    config = resolve_config(ring_straight)
+    slam = PipeSlam(config, "batch", "ring")
+    with open_mission(ring_straight, config) as mission:
+        for msg in mission.messages({Role.IMU, Role.ENCODER, Role.RING}):
+            record = msg.record
+            if isinstance(record, ImuSample) and record.linear_acceleration is not None:
+                record = replace(record, linear_acceleration=record.linear_acceleration / 9.80665)
+                msg = replace(msg, record=record)
+            slam.feed(msg)
+    products = slam.finish()
+    (note,) = [n for n in products.notes if "1 g" in n]
+    assert note.split()[0] == str(len(products.trajectory.t_ns))  # every keyframe's mean was refused

@@ -13,12 +13,19 @@ Each sector's rim is
 
     ŝ = s_max + ln 2 · (s_(1) − s_(k)) / (k − 1),
 
-and the rim is the median ``ŝ`` over the sectors holding at least
-``min_points`` points: the median of ``−g`` over the sectors is
-``−ln 2 / λ``, so the median is unbiased whatever the density (the raw
-maxima sat 2–6 mm short at 1–2 m on ``lab``, where the scan gets sparse).
-Its σ is the sectors' spread ``1.25·std(ŝ)/√n`` (a median's; a rim not cut
-square, or a stop that is not a rim, shows as a large spread), floored at
+whose median over the sectors holding at least ``min_points`` points is
+unbiased for exact points whatever the density (the median of ``−g`` is
+``−ln 2 / λ``; the raw maxima sat 2–6 mm short at 1–2 m on ``lab``).  Real
+points are not exact: near the rim a ray runs almost along the wall, so its
+range noise moves the point along the axis, and the maximum of noisy points
+overshoots the rim by more where they are dense.  That median read 2.0 mm/m
+of range short on ``lab`` (rim 2.2 → 1.0 m ahead), leaving the encoder's
+scale 0.2 % off; with the simulator's range noise off, −0.2 mm/m.  So the
+rim is the maximum-likelihood edge of a noise-smoothed step fitted to the
+sectors' last points (:func:`_noisy_edge`, started at that median): −0.2
+mm/m with the noise on.  Its σ is the sectors' spread ``std(ŝ)/√n`` (the
+likelihood pools the sectors as a mean does; a rim not cut square, or a
+stop that is not a rim, shows as a large spread), floored at
 ``sigma_floor_m``.  The measurement is the axis
 point ``q = p₀ + ŝ d`` in the base frame (:mod:`pipeslam.factors.pipe_end`).
 
@@ -38,12 +45,15 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.optimize import minimize
+from scipy.special import log_ndtr, ndtr
 
 from pipeslam.errors import InputError
 
 __all__ = ["RimMeasurement", "rim_measurement", "rim_wall_points"]
 
 FloatArray = NDArray[np.float64]
+EDGE_POINTS = 40  # a sector's last points in the rim's likelihood
 
 
 @dataclass(frozen=True, slots=True)
@@ -144,6 +154,48 @@ def rim_measurement(
     s_max = s_sorted[last[ok]]
     s_k = s_sorted[last[ok] - (tail_points - 1)]
     s_hat = s_max + np.log(2.0) * (s_max - s_k) / (tail_points - 1)
-    rim = float(np.median(s_hat))
-    sigma = max(1.2533 * float(np.std(s_hat)) / np.sqrt(ok.sum()), sigma_floor_m)  # σ of a median
+    rim = _noisy_edge(s_sorted, last[ok], count[ok], float(np.median(s_hat)))
+    # the pooled likelihood averages the sectors, as a mean of their rims would
+    sigma = max(float(np.std(s_hat)) / np.sqrt(ok.sum()), sigma_floor_m)
     return RimMeasurement(p0 + rim * d, d, sigma, int(ok.sum()))
+
+
+def _noisy_edge(s_sorted: FloatArray, last: NDArray[np.int64], count: NDArray[np.int64], start: float) -> float:
+    """Maximum-likelihood rim of the sectors' last points, for points noisy along the axis.
+
+    Each sector's last ``K`` = :data:`EDGE_POINTS` points (fewer where it has
+    fewer) above its ``K``-th, ``x₀``, are an inhomogeneous Poisson process of
+    density ``λ_j Φ((ρ − s)/σ)``: a step at the rim ``ρ`` smoothed by the points'
+    noise along the axis ``σ`` (a ray near the rim runs almost along the wall, so
+    its range noise moves the point along the axis).  With ``λ_j`` profiled out
+    (``λ_j = n_j / I_j``, ``I_j = σ (u Φ(u) + φ(u))``, ``u = (ρ − x₀)/σ``) the
+    negative log-likelihood
+
+        Σᵢ −ln Φ((ρ − sᵢ)/σ) + Σ_j n_j ln I_j
+
+    is minimised over ``ρ`` and ``ln σ`` (Nelder–Mead from ``start``).  The
+    maximum of noisy points overshoots the rim by more where they are dense:
+    on ``lab`` the gap-corrected maxima read 2.0 mm/m of range short between
+    2.2 and 1.0 m, this estimate −0.2 mm/m.
+    """
+    points, x0, n = [], [], []
+    for end, c in zip(last, count, strict=True):
+        k = int(min(c, EDGE_POINTS))
+        points.append(s_sorted[end - k + 2 : end + 1])  # the k − 1 points above the k-th
+        x0.append(s_sorted[end - k + 1])
+        n.append(k - 1)
+    pts = np.concatenate(points)
+    x0_a, n_a = np.asarray(x0), np.asarray(n, dtype=float)
+
+    def nll(params: FloatArray) -> float:
+        rho, sigma = params[0], np.exp(params[1])
+        u = (rho - x0_a) / sigma
+        integral = sigma * (u * ndtr(u) + np.exp(-0.5 * u * u) / np.sqrt(2.0 * np.pi))
+        return float(-np.sum(log_ndtr((rho - pts) / sigma)) + n_a @ np.log(np.maximum(integral, 1e-300)))
+
+    best = min(
+        (minimize(nll, np.array([start, np.log(s0)]), method="Nelder-Mead",
+                  options={"xatol": 1e-7, "fatol": 1e-9, "maxiter": 1000}) for s0 in (1e-3, 5e-3)),
+        key=lambda r: r.fun,
+    )
+    return float(best.x[0]) if np.isfinite(best.fun) else start

@@ -28,13 +28,17 @@ def _wall(
 
 
 @pytest.mark.parametrize("n", [600, 6000])
-def test_rim_bias_is_a_small_part_of_the_point_spacing(n: int) -> None:
+@pytest.mark.parametrize("noise_m", [0.0, 0.002])
+def test_rim_bias_is_a_small_part_of_the_point_spacing(n: int, noise_m: float) -> None:
     """200 seeded draws: the rim's mean error is below 0.15 of the spacing of a sector's points
-    (a sector's last point alone lies one spacing short on average), and its σ is honest."""
+    (a sector's last point alone lies one spacing short on average), exact points or points
+    moved along the axis by a range noise of 2 mm (a ray near the rim runs along the wall); its
+    σ is honest with the noise and, with exact points, at most 3× too wide (never too narrow)."""
     rng = np.random.default_rng(7)
     errors, sigmas = [], []
     for _ in range(200):
         pts, p0, d = _wall(rng, 1.5, n)
+        pts = pts + noise_m * rng.standard_normal(len(pts))[:, None] * d
         rim = rim_measurement(pts, p0, d, **_KW)
         assert rim is not None
         errors.append(float((rim.q_base - p0) @ d) - 1.5)
@@ -43,7 +47,8 @@ def test_rim_bias_is_a_small_part_of_the_point_spacing(n: int) -> None:
     spacing = 0.8 / (n / 12)  # mean spacing of a sector's points along the axis
     standard_error = errors_a.std() / np.sqrt(len(errors_a))
     assert abs(errors_a.mean()) < 0.15 * spacing + 3.0 * standard_error
-    assert 0.5 < errors_a.std() / np.sqrt(np.mean(np.square(sigmas))) < 2.0
+    ratio = errors_a.std() / np.sqrt(np.mean(np.square(sigmas)))
+    assert (0.5 if noise_m else 0.33) < ratio < 2.0
 
 
 def test_too_few_sectors_give_no_rim() -> None:

@@ -44,13 +44,13 @@ REFERENCE_FITS = 5  # a piece's direction in the dead reckoning's frame: the mea
 class Piece:
     index: int
     direction_map: NDArray[np.float64]
+    direction_dr_sum: NDArray[np.float64]  # sum of the first fits' unit directions, dead reckoning frame
     start_distance_m: float
     end_distance_m: float
     radius_m: float
     last_keyframe: int = -1
     n_fits: int = 1
-    direction_dr_sum: NDArray[np.float64] | None = None  # sum of the first fits' unit directions, dead reckoning frame
-    n_dr: int = 0
+    n_dr: int = 1
     T_map_axis: NDArray[np.float64] | None = None
     radius_sigma_m: float = float("nan")
 
@@ -60,10 +60,7 @@ def _add_reference(piece: Piece, direction_dr: NDArray[np.float64]) -> None:
     if piece.n_dr >= REFERENCE_FITS:
         return
     d = direction_dr / np.linalg.norm(direction_dr)
-    if piece.direction_dr_sum is None:
-        piece.direction_dr_sum = d.copy()
-    else:
-        piece.direction_dr_sum = piece.direction_dr_sum + (d if d @ piece.direction_dr_sum >= 0 else -d)
+    piece.direction_dr_sum = piece.direction_dr_sum + (d if d @ piece.direction_dr_sum >= 0 else -d)
     piece.n_dr += 1
 
 
@@ -104,12 +101,10 @@ class PieceTracker:
         piece = self.current
         if piece is None or distance_m - piece.start_distance_m > self.max_length_m:
             return False
-        if not self.accepts(piece.direction_map, direction_map, sigma_direction_rad):
-            return False
-        if piece.direction_dr_sum is None:
-            return True
-        reference = piece.direction_dr_sum / np.linalg.norm(piece.direction_dr_sum)
-        return self.accepts(reference, direction_dr, sigma_direction_rad)
+        reference_dr = piece.direction_dr_sum / np.linalg.norm(piece.direction_dr_sum)
+        return self.accepts(piece.direction_map, direction_map, sigma_direction_rad) and self.accepts(
+            reference_dr, direction_dr, sigma_direction_rad
+        )
 
     def extend(self, distance_m: float, keyframe: int, direction_dr: NDArray[np.float64]) -> Piece:
         """Add one more fit (keyframe) to the current piece, with its direction in the dead reckoning's frame."""
@@ -130,8 +125,8 @@ class PieceTracker:
     ) -> Piece:
         """A new piece whose first fit is at ``keyframe``."""
         d = direction_map / np.linalg.norm(direction_map)
-        new = Piece(len(self.pieces), d, distance_m, distance_m, radius_m, keyframe)
-        _add_reference(new, direction_dr)
+        d_dr = direction_dr / np.linalg.norm(direction_dr)
+        new = Piece(len(self.pieces), d, d_dr, distance_m, distance_m, radius_m, keyframe)
         self.pieces.append(new)
         return new
 

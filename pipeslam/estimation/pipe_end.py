@@ -27,7 +27,7 @@ mm/m with the noise on.  Its σ is the sectors' spread ``std(ŝ)/√n`` (the
 likelihood pools the sectors as a mean does; a rim not cut square, or a
 stop that is not a rim, shows as a large spread), floored at
 ``sigma_floor_m``.  The measurement is the axis
-point ``q = p₀ + ŝ d`` in the base frame (:mod:`pipeslam.factors.pipe_end`).
+point ``q = p₀ + ρ̂ d`` at that rim ``ρ̂``, in the base frame (:mod:`pipeslam.factors.pipe_end`).
 
 The wall points are the keyframe's deskewed points before voxelising
 (:func:`rim_wall_points`), not its voxel centroids: a centroid sits inside its

@@ -97,7 +97,7 @@ def slip_starts(
         r = _residual_m(link, values)
         if abs(r) > n_sigma * link.sigma_m:
             outliers.append((link, r))
-    groups: list[tuple[list[tuple[AxialLinkRecord, float]], float]] = []
+    groups: list[tuple[list[tuple[AxialLinkRecord, float]], float, int, int]] = []  # members, shift, max j, min k
     used: set[int] = set()
     for seed_link, seed_r in sorted(outliers, key=lambda o: -abs(o[1])):
         if id(seed_link) in used:
@@ -111,10 +111,9 @@ def slip_starts(
         seen_from = {link.k for link, _ in members}
         if len(members) >= min_links and first < last and len(seen_from) >= 2:
             used.update(id(link) for link, _ in members)
-            groups.append((members, float(np.median([r for _, r in members]))))
+            groups.append((members, float(np.median([r for _, r in members])), first, last))
     starts = []
-    for members, shift in sorted(groups, key=lambda g: -len(g[0]))[:_MAX_GROUPS]:
-        first, last = max(link.j for link, _ in members), min(link.k for link, _ in members)
+    for members, shift, first, last in sorted(groups, key=lambda g: -len(g[0]))[:_MAX_GROUPS]:
         steps = np.unique(np.round(np.linspace(first + 1, last, min(_MAX_STEPS_PER_GROUP, last - first))).astype(int))
         anchor = members[0][0]
         u = values.atPose3(X(anchor.j)).rotation().matrix() @ anchor.direction_base  # the axis in the map

@@ -46,7 +46,7 @@ estimator:
   encoder_direction_sigma_deg: 3.0
   encoder_sigma_rel: 0.003
   encoder_sigma_floor_m: 0.0003
-  nonholonomic_sigma_rel: 0.02
+  nonholonomic_sigma_rel: 0.1
   gyro_sigma_rad_per_m: 0.003
   gyro_sigma_floor_rad: 0.0002
   attitude_sigma_deg: 0.15

@@ -225,7 +225,15 @@ class EstimatorConfig(_Section):
     )
     encoder_sigma_rel: float = Field(0.003, gt=0.0, description="random step error beyond the scale")
     encoder_sigma_floor_m: float = Field(0.0003, gt=0.0)
-    nonholonomic_sigma_rel: float = Field(0.02, gt=0.0)
+    nonholonomic_sigma_rel: float = Field(
+        0.1,
+        gt=0.0,
+        description=(
+            "encoder's lateral and vertical σ per metre of step; looser than a crawler's real wobble (about 1 %)"
+            " because each step's across-travel cost, joint-optimised, pulls the unobserved scale down"
+            " (0.02 shrank a 100 m ring mission's scale by 1.1 %)"
+        ),
+    )
     gyro_sigma_rad_per_m: float = Field(0.003, gt=0.0)
     gyro_sigma_floor_rad: float = Field(2e-4, gt=0.0)
     attitude_sigma_deg: float = Field(0.15, gt=0.0)

@@ -100,6 +100,7 @@ class AxisFactors:
         self._bends = bends
         self.pieces = PieceTracker(np.radians(est.piece_max_angle_deg), est.piece_max_length_m)
         self.last_fit: CylinderFit | None = None  # the last accepted fit (base frame): the next one's start
+        self.wall_keyframe = -1  # the last keyframe whose axis-line factor is in the graph
         self._candidate: _LineFit | None = None
         self._last_axis_map: tuple[NDArray[np.float64], NDArray[np.float64], float] | None = None
 
@@ -175,6 +176,7 @@ class AxisFactors:
             self._candidate = line
             return
         self._add_line(factors, piece.index, line)
+        self.wall_keyframe = k
         stamps[A(piece.index)] = distance
         stamps[R(piece.index)] = distance
 

@@ -9,7 +9,7 @@ measurement and noise of a ``BetweenFactorPose3(X(k-1), X(k))``
 here before it enters the graph:
 
 * **no double count of the wall** (``blind_only``): where the previous
-  keyframe's axis is fitted, only the ICP's marginal information about the
+  keyframe's axis fit is in the graph, only the ICP's marginal information about the
   slide along the axis is kept
   (:func:`pipeslam.factors.icp_blind.cylinder_blind_information`); the axis
   factors hold the four directions across it from the same wall points, the
@@ -114,6 +114,7 @@ class IcpCheck:
         sigma_along_m: float,
         encoder_scale: float,
         axis_prev: tuple[FloatArray, FloatArray] | None,
+        wall_in_graph: bool = True,
     ) -> IcpFactor:
         """The ICP factor of one registration.
 
@@ -131,6 +132,12 @@ class IcpCheck:
             The current estimate of the encoder scale ``s``.
         axis_prev : (direction, point) or None
             The previous keyframe's fitted axis in base ``k-1``: unit direction and a point (m).
+        wall_in_graph : bool
+            Whether that fit entered the graph as an axis factor.  A fit held
+            back (the first of a new direction, waiting for the next to confirm
+            a new piece; one straddling a deflected joint never is) leaves the
+            wall to the ICP: dropping the ICP's across-axis information there too
+            left the base free to slide sideways between pieces.
         """
         T = registration.T_target_source
         T_curr_prev = invert(T)
@@ -147,7 +154,7 @@ class IcpCheck:
         z = gap / np.sqrt(var_icp + sigma_along_m**2)
         self._z.append(z)
         inflation = max(1.0, 1.4826 * float(np.median(np.abs(self._z))))
-        if self._blind_only and axis_prev is not None:
+        if self._blind_only and axis_prev is not None and wall_in_graph:
             information = cylinder_blind_information(information, d_curr, p_curr)
         u = z / (_CHECK_WIDTH * inflation)
         weight = self._scale / (inflation**2 * (1.0 + u**2))

@@ -343,7 +343,9 @@ class PipeSlam:
         scale = float(current.atVector(C(0))[0]) if current.exists(C(0)) else 1.0
         last = self._axis.last_fit
         axis = None if last is None else (last.direction, last.point)
-        icp = self._icp.factor(X(k - 1), X(k), registration, T_rel[:3, 3], sig_along, scale, axis)
+        icp = self._icp.factor(
+            X(k - 1), X(k), registration, T_rel[:3, 3], sig_along, scale, axis, wall_in_graph=self._axis.wall_keyframe == k - 1
+        )
         factors.add(icp.factor)
         if icp.slid:
             log.debug("keyframe %d: ICP disagrees with the encoder by %.1f sigma", k, icp.z)

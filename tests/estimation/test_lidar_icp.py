@@ -42,6 +42,16 @@ def test_an_agreeing_registration_keeps_its_blind_information_times_the_scale() 
     )
 
 
+def test_a_fit_held_out_of_the_graph_leaves_the_wall_to_the_registration() -> None:
+    """The previous keyframe's fit waits as a new piece's candidate: the ICP keeps all six directions."""
+    check = IcpCheck(0.5, 5, blind_only=True)
+    reg = _registration(0.1, _SIGMAS)
+    icp = check.factor(X(0), X(1), reg, np.array([0.1, 0.0, 0.0]), 6e-4, 1.0, _AXIS, wall_in_graph=False)
+    np.testing.assert_allclose(_information(icp.factor), 0.5 * reg.information, rtol=1e-9)
+    blind = check.factor(X(1), X(2), reg, np.array([0.1, 0.0, 0.0]), 6e-4, 1.0, _AXIS, wall_in_graph=True)
+    assert _information(blind.factor)[4, 4] < 1e-6 * _information(icp.factor)[4, 4]  # lateral left to the wall
+
+
 def test_a_registration_far_from_the_encoder_loses_weight_and_does_not_seed_the_pose() -> None:
     check = IcpCheck(0.5, 5, blind_only=False)
     for _ in range(4):  # a history of agreement: robust scale 1

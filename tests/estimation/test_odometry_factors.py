@@ -5,9 +5,10 @@ from __future__ import annotations
 import gtsam
 import numpy as np
 import pytest
+from pipeslam.factors.keys import C, X
+
 from pipeslam.config import EstimatorConfig
 from pipeslam.estimation.odometry_factors import add_first_keyframe, add_wheel_inertial
-from pipeslam.factors.keys import C, X
 
 
 def _scale_after_straight_run(est: EstimatorConfig, n: int = 1700, step: float = 0.057, wobble_deg: float = 0.3) -> float:

@@ -28,6 +28,9 @@ app = typer.Typer(
 )
 
 
+_CHATTY_LIBRARIES = ("rosbags", "matplotlib", "PIL")
+
+
 @app.callback()
 def _root(
     verbose: bool = typer.Option(False, "--verbose", "-v", help="Log debug messages."),
@@ -35,7 +38,8 @@ def _root(
 ) -> None:
     level = logging.DEBUG if verbose else logging.ERROR if quiet else logging.INFO
     logging.basicConfig(level=level, format="pipeslam: %(levelname)s: %(message)s", force=True)
-    logging.getLogger("rosbags").setLevel(logging.WARNING)
+    for library in _CHATTY_LIBRARIES:  # --verbose is pipeslam's own debug log, not theirs
+        logging.getLogger(library).setLevel(logging.WARNING)
 
 
 def _register() -> None:

@@ -52,6 +52,7 @@ estimator:
   attitude_sigma_deg: 0.15
   attitude_correlation_m: 0.5
   attitude_drift_deg_per_min: 0.1
+  heading_drift_deg_per_min: 0.3
   accel_gravity: true
   accel_bias_sigma_m_s2: 0.05
   accel_sigma_floor_deg: 0.01

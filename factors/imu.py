@@ -93,6 +93,9 @@ def make_gyro_factor(
     delta_R: ArrayLike,
     sigma_rad: ArrayLike,
     values: gtsam.Values | None = None,
+    *,
+    heading_sigma_rad: float = 0.0,
+    up_base: ArrayLike | None = None,
 ) -> gtsam.BetweenFactorPose3:
     """Built-in rotation-only factor ``R_iᵀ R_j = ΔR`` from the integrated gyro.
 
@@ -103,10 +106,17 @@ def make_gyro_factor(
     delta_R : array-like, shape (3, 3)
         Integrated gyro rotation of base j in base i.
     sigma_rad : float or array-like, shape (3,)
-        Rotation sigmas (rad) of the tangent ``Log(ΔRᵀ R_iᵀ R_j)``.
+        Rotation sigmas (rad) of the tangent ``Log(ΔRᵀ R_iᵀ R_j)`` (frame j).
     values : gtsam.Values, optional
         Current estimate; fills the free measured translation with
         ``R_iᵀ (t_j − t_i)`` (zero otherwise).
+    heading_sigma_rad : float
+        σ (rad) of an orientation filter's heading drift over the step: a turn
+        ``δψ`` about the map's vertical between the two samples makes the measured
+        ``ΔR = R_iᵀ Rz(δψ) R_j = R_iᵀ R_j · Exp(δψ · R_jᵀ e_z)``, so the tangent's
+        covariance gains ``σ_ψ² u uᵀ`` with ``u = R_jᵀ e_z``.
+    up_base : array-like, shape (3,), optional
+        ``u``: the map's vertical in base j (any norm); required with a heading σ.
     """
     dR = np.asarray(delta_R, dtype=float)
     if dR.shape != (3, 3):
@@ -115,5 +125,14 @@ def make_gyro_factor(
     t_fill = np.zeros(3)
     if values is not None:
         t_fill = values.atPose3(key_i).between(values.atPose3(key_j)).translation()
-    noise = gtsam.noiseModel.Diagonal.Sigmas(np.concatenate([s_r, np.full(3, FREE_SIGMA)]))
-    return gtsam.BetweenFactorPose3(key_i, key_j, gtsam.Pose3(gtsam.Rot3(dR), t_fill), noise)
+    measured = gtsam.Pose3(gtsam.Rot3(dR), t_fill)
+    if heading_sigma_rad <= 0.0:
+        noise = gtsam.noiseModel.Diagonal.Sigmas(np.concatenate([s_r, np.full(3, FREE_SIGMA)]))
+        return gtsam.BetweenFactorPose3(key_i, key_j, measured, noise)
+    if up_base is None:
+        raise InputError("gyro heading_sigma_rad needs up_base, the vertical in base j")
+    u = _unit(up_base, "up_base")
+    information = np.zeros((6, 6))
+    information[:3, :3] = np.linalg.inv(np.diag(s_r**2) + heading_sigma_rad**2 * np.outer(u, u))
+    information[3:, 3:] = np.eye(3) / FREE_SIGMA**2
+    return gtsam.BetweenFactorPose3(key_i, key_j, measured, gtsam.noiseModel.Gaussian.Information(information))

@@ -243,6 +243,14 @@ class EstimatorConfig(_Section):
     attitude_drift_deg_per_min: float = Field(
         0.1, ge=0.0, description="drift of the IMU orientation's roll and pitch (an AHRS's), correlated over a minute"
     )
+    heading_drift_deg_per_min: float = Field(
+        0.3,
+        ge=0.0,
+        description=(
+            "drift of the IMU orientation's heading (an AHRS's yaw, which nothing in a pipe references),"
+            " correlated over a minute: widens each gyro factor about the vertical"
+        ),
+    )
     accel_gravity: bool = Field(
         True, description="each keyframe's mean specific force as a gravity factor with the accelerometer's bias (G(0))"
     )

@@ -12,7 +12,12 @@ reckoning's relative pose ``T_rel = T_pred(k-1)⁻¹ · T_pred(k)`` gives
   ``nonholonomic_sigma_rel · s + encoder_sigma_floor_m`` over the step ``s`` (m);
 * the IMU's relative rotation ``T_rel[:3, :3]`` with σ
   ``gyro_sigma_rad_per_m · s + gyro_sigma_floor_rad``
-  (:func:`pipeslam.factors.imu.make_gyro_factor`).
+  (:func:`pipeslam.factors.imu.make_gyro_factor`), widened about the vertical by the
+  orientation filter's heading drift over the step's ``Δt``: ``heading_drift_deg_per_min``
+  × Δt, correlated over a minute and so spread over its ``60 s / Δt`` steps
+  (``σ_ψ = rate · Δt · √max(1, 60 s / Δt)``), as the attitude factor spreads the tilt's
+  drift.  Without it, 100 steps of 0.017° claimed the pirate ring mission's heading to
+  0.18° after 86 s, where the simulated AHRS had drifted up to 0.94°.
 
 Each keyframe also gets the IMU's gravity direction in the base frame as an
 attitude factor, whose σ is spread over the keyframes within
@@ -34,7 +39,7 @@ from pipeslam.factors.wheel_calibration import (
     make_calibration_prior,
 )
 
-__all__ = ["add_first_keyframe", "add_wheel_inertial", "attitude_factor", "first_pose_prior"]
+__all__ = ["add_first_keyframe", "add_wheel_inertial", "attitude_factor", "first_pose_prior", "heading_drift_sigma"]
 
 
 def first_pose_prior(est: EstimatorConfig, T_pred: NDArray[np.float64], distance_m: float) -> gtsam.PriorFactorPose3:
@@ -65,11 +70,23 @@ def add_first_keyframe(
     values.insert(C(0), np.array([1.0, 0.0, 0.0]))
 
 
+def heading_drift_sigma(est: EstimatorConfig, interval_s: float) -> float:
+    """σ (rad) of the orientation filter's heading drift over one step of ``interval_s``.
+
+    ``rate · Δt · √max(1, 60 s / Δt)``: the drift over a minute is shared by
+    that minute's steps, so each carries it as if the others were independent
+    and together they count it once (the attitude factor's model for the tilt).
+    """
+    dt = max(interval_s, 1e-3)
+    rate_rad_s = np.radians(est.heading_drift_deg_per_min) / 60.0
+    return float(rate_rad_s * dt * np.sqrt(max(1.0, 60.0 / dt)))
+
+
 def add_wheel_inertial(
     factors: gtsam.NonlinearFactorGraph, est: EstimatorConfig, k: int, T_prev_est: NDArray[np.float64],
-    T_rel: NDArray[np.float64], step_m: float,
+    T_rel: NDArray[np.float64], step_m: float, interval_s: float,
 ) -> tuple[NDArray[np.float64], float]:
-    """Encoder and gyro factors on X(k-1), X(k) over a step of ``step_m``.
+    """Encoder and gyro factors on X(k-1), X(k) over a step of ``step_m`` taking ``interval_s``.
 
     ``T_prev_est`` is X(k-1)'s current estimate ``T_map_base``. Returns X(k)'s
     dead-reckoned start ``T_prev_est · T_rel`` and the encoder's σ along the travel.
@@ -86,7 +103,13 @@ def add_wheel_inertial(
     pair = gtsam.Values()
     pair.insert(X(k - 1), gtsam.Pose3(T_prev_est))
     pair.insert(X(k), gtsam.Pose3(T_init))
-    factors.add(make_gyro_factor(X(k - 1), X(k), T_rel[:3, :3], sig_rot, pair))
+    up_base = T_init[:3, :3].T @ np.array([0.0, 0.0, 1.0])  # the map's z is the dead reckoning's vertical
+    factors.add(
+        make_gyro_factor(
+            X(k - 1), X(k), T_rel[:3, :3], sig_rot, pair,
+            heading_sigma_rad=heading_drift_sigma(est, interval_s), up_base=up_base,
+        )
+    )
     return T_init, sig_along
 
 

@@ -282,7 +282,8 @@ class PipeSlam:
         else:
             T_prev_est = current.atPose3(X(k - 1)).matrix()
             T_rel = invert(self._T_pred[-1]) @ T_pred
-            T_init, sig_along = add_wheel_inertial(factors, est, k, T_prev_est, T_rel, step)
+            interval_s = (t_ns - self._keyframes[-1].t_ns) * 1e-9
+            T_init, sig_along = add_wheel_inertial(factors, est, k, T_prev_est, T_rel, step, interval_s)
             if registration is not None:
                 T_init = self._add_icp(factors, k, registration, T_rel, T_init, sig_along, current)
         up = self._dr.up_in_base(t_ns)

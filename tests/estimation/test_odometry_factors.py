@@ -1,4 +1,4 @@
-"""The wheel-inertial factors on a long straight run: a wobbling base must not shrink the encoder's scale."""
+"""The wheel-inertial factors: a wobbling base must not shrink the encoder's scale; a drifting heading is not claimed."""
 
 from __future__ import annotations
 
@@ -34,7 +34,7 @@ def _scale_after_straight_run(est: EstimatorConfig, n: int = 1700, step: float =
         T_rel = np.eye(4)  # the dead reckoning: the gyro's rotation, the wheel distance along base x
         T_rel[:3, :3] = (rotations[k - 1].inverse() * rotations[k]).matrix()
         T_rel[0, 3] = step
-        add_wheel_inertial(graph, est, k, truth[k - 1].matrix(), T_rel, step)
+        add_wheel_inertial(graph, est, k, truth[k - 1].matrix(), T_rel, step, 1.0)
         graph.add(gtsam.PoseRotationPrior3D(X(k), rotations[k], rotation_noise))
         graph.add(gtsam.PoseTranslationPrior3D(X(k), gtsam.Point3(k * step, 0.0, 0.0), wall_noise))
         values.insert(X(k), truth[k])
@@ -61,3 +61,37 @@ def test_the_pull_is_the_non_holonomic_terms() -> None:
     default = _scale_after_straight_run(EstimatorConfig())
     assert tight < 0.99
     assert abs(default - 1.0) < abs(tight - 1.0) / 4
+
+
+def _heading_z_after_drift(
+    est: EstimatorConfig, rate_deg_per_min: float, minutes: float = 3.0, interval_s: float = 1.0
+) -> float:
+    """Heading error over its marginal σ at the end of a drive whose orientation filter drifts steadily.
+
+    Only the wheel-inertial factors and the first pose's prior: nothing else
+    sees the heading, so its σ must cover the filter's drift, a trend here.
+    """
+    n = int(minutes * 60.0 / interval_s)
+    drift = np.radians(rate_deg_per_min) / 60.0 * interval_s  # rad per step, always the same way
+    graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    T = np.eye(4)
+    add_first_keyframe(graph, values, est, T, 0.0)
+    values.insert(X(0), gtsam.Pose3(T))
+    T_rel = np.eye(4)
+    T_rel[:3, :3] = gtsam.Rot3.Rz(drift).matrix()  # the truth goes straight; the filter turns
+    T_rel[0, 3] = 0.05
+    for k in range(1, n + 1):
+        T_init, _ = add_wheel_inertial(graph, est, k, values.atPose3(X(k - 1)).matrix(), T_rel, 0.05, interval_s)
+        values.insert(X(k), gtsam.Pose3(T_init))
+    result = gtsam.LevenbergMarquardtOptimizer(graph, values).optimize()
+    yaw_error = result.atPose3(X(n)).rotation().yaw()
+    sigma = np.sqrt(gtsam.Marginals(graph, result).marginalCovariance(X(n))[2, 2])
+    return float(yaw_error / sigma)
+
+
+def test_the_heading_sigma_covers_the_orientation_filters_drift() -> None:
+    """3 min of a steady drift at the configured rate stays inside 2σ; without the model it does not."""
+    est = EstimatorConfig()
+    rate = est.heading_drift_deg_per_min
+    assert abs(_heading_z_after_drift(est, rate)) < 2.0
+    assert abs(_heading_z_after_drift(EstimatorConfig(heading_drift_deg_per_min=0.0), rate)) > 3.0

@@ -67,3 +67,26 @@ def test_gyro_factor_rotation_rows_are_exact_whatever_the_translation() -> None:
             assert np.all(np.abs(e[3:]) < 1e-4)
     with pytest.raises(InputError, match=r"gyro delta_R must be a 3x3 rotation"):
         make_gyro_factor(X(0), X(1), np.eye(2), 0.01)
+
+
+def test_a_heading_drift_widens_the_gyro_factor_about_the_vertical_only() -> None:
+    """Covariance ``diag(σ²) + σ_ψ² u uᵀ``, u the map's vertical in base j; a drift about it is cheap."""
+    rng = np.random.default_rng(52)
+    sig, sig_psi = np.array([1e-3, 1e-3, 1e-3]), 0.02
+    T_i = random_pose(rng)
+    R_j = gtsam.Rot3.Expmap(rng.normal(0.0, 0.3, 3))
+    u = R_j.matrix().T @ np.array([0.0, 0.0, 1.0])
+    f = make_gyro_factor(X(0), X(1), np.eye(3), sig, heading_sigma_rad=sig_psi, up_base=3.0 * u)
+    cov = np.linalg.inv(f.noiseModel().information())[:3, :3]
+    np.testing.assert_allclose(cov, np.diag(sig**2) + sig_psi**2 * np.outer(u, u), rtol=1e-9, atol=1e-15)
+    # a 1° turn between the two samples about the map's vertical, then about a horizontal axis
+    for axis, expected_sigma in (([0.0, 0.0, 1.0], np.hypot(sig[0], sig_psi)), ([1.0, 0.0, 0.0], sig[0])):
+        R_map_j = gtsam.Rot3.Expmap(np.radians(1.0) * np.array(axis)).compose(T_i.rotation())
+        values = gtsam.Values()
+        values.insert(X(0), T_i)
+        values.insert(X(1), gtsam.Pose3(R_map_j, T_i.translation()))
+        g = make_gyro_factor(X(0), X(1), np.eye(3), sig, heading_sigma_rad=sig_psi,
+                             up_base=R_map_j.matrix().T @ [0.0, 0.0, 1.0])
+        assert np.linalg.norm(g.whitenedError(values)[:3]) == pytest.approx(np.radians(1.0) / expected_sigma, rel=1e-3)
+    with pytest.raises(InputError, match=r"needs up_base"):
+        make_gyro_factor(X(0), X(1), np.eye(3), sig, heading_sigma_rad=sig_psi)

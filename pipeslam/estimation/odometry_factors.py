@@ -70,16 +70,25 @@ def add_first_keyframe(
     values.insert(C(0), np.array([1.0, 0.0, 0.0]))
 
 
+def _keyframes_per_minute(interval_s: float) -> float:
+    """``max(1, 60 s / Δt)``: how many keyframes share an orientation filter's drift over a minute.
+
+    Each of them carries the shared error with its variance multiplied by
+    this count, so together they count it once instead of averaging it down.
+    """
+    return max(1.0, 60.0 / max(interval_s, 1e-3))
+
+
 def heading_drift_sigma(est: EstimatorConfig, interval_s: float) -> float:
     """σ (rad) of the orientation filter's heading drift over one step of ``interval_s``.
 
     ``rate · Δt · √max(1, 60 s / Δt)``: the drift over a minute is shared by
-    that minute's steps, so each carries it as if the others were independent
-    and together they count it once (the attitude factor's model for the tilt).
+    that minute's steps (:func:`_keyframes_per_minute`, the attitude factor's
+    model for the tilt).
     """
     dt = max(interval_s, 1e-3)
     rate_rad_s = np.radians(est.heading_drift_deg_per_min) / 60.0
-    return float(rate_rad_s * dt * np.sqrt(max(1.0, 60.0 / dt)))
+    return float(rate_rad_s * dt * np.sqrt(_keyframes_per_minute(dt)))
 
 
 def add_wheel_inertial(
@@ -133,6 +142,7 @@ def attitude_factor(
     """
     n_correlated = est.attitude_correlation_m / max(step_m, 0.1 * est.keyframe_distance_m)
     drift_rad = np.radians(est.attitude_drift_deg_per_min) * max(elapsed_s, 0.0) / 60.0
-    n_minute = 60.0 / max(interval_s, 1e-3)
-    variance = np.radians(est.attitude_sigma_deg) ** 2 * max(1.0, n_correlated) + drift_rad**2 * max(1.0, n_minute)
+    variance = np.radians(est.attitude_sigma_deg) ** 2 * max(1.0, n_correlated) + drift_rad**2 * _keyframes_per_minute(
+        interval_s
+    )
     return make_attitude_factor(X(k), up_base, float(np.sqrt(variance)))

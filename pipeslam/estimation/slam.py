@@ -276,21 +276,20 @@ class PipeSlam:
         stamps: dict[int, float] = {}
         current = self._smoother.current()
         step = abs(distance - self._keyframes[-1].distance_m) if k else 0.0
+        interval_s = (t_ns - self._keyframes[-1].t_ns) * 1e-9 if k else 1.0
         if k == 0:
             T_init = T_pred
             add_first_keyframe(factors, values, est, T_pred, distance)
         else:
             T_prev_est = current.atPose3(X(k - 1)).matrix()
             T_rel = invert(self._T_pred[-1]) @ T_pred
-            interval_s = (t_ns - self._keyframes[-1].t_ns) * 1e-9
             T_init, sig_along = add_wheel_inertial(factors, est, k, T_prev_est, T_rel, step, interval_s)
             if registration is not None:
                 T_init = self._add_icp(factors, k, registration, T_rel, T_init, sig_along, current)
         up = self._dr.up_in_base(t_ns)
         if up is not None:
             elapsed = (t_ns - self._keyframes[0].t_ns) * 1e-9 if k else 0.0
-            interval = (t_ns - self._keyframes[-1].t_ns) * 1e-9 if k else 1.0
-            factors.add(attitude_factor(est, k, up, step, elapsed, interval))
+            factors.add(attitude_factor(est, k, up, step, elapsed, interval_s))
         self._add_gravity(factors, values, stamps, k, t_ns, distance)
         values.insert(X(k), gtsam.Pose3(T_init))
         if self._axial is not None:
